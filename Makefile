@@ -1,0 +1,134 @@
+# The project's one entry point. Every target a user needs is here; there is no other build layer.
+#
+#   make            build everything into build/
+#   make run        the main job on the simulated HAL (installs missing dependencies first)
+#   make test       every test binary, ending with "N passed, N failed"
+#   make bench      the benchmarks; figures go to build/bench/*.json
+#   make deps       install the Debian packages the project needs
+#   make clean      remove build/
+#
+# Variants: DEBUG=1 (-O0 -g), SAN=address,undefined (sanitizers, implies -g).
+
+SHELL := /bin/bash
+BUILD ?= build
+ifneq ($(SAN),)
+BUILD := build/san
+endif
+ifeq ($(DEBUG),1)
+BUILD := build/debug
+endif
+
+CC  ?= gcc
+CXX ?= g++
+PKGS := eigen3 urdfdom ccd lcm glib-2.0 nlohmann_json
+
+# Dependencies are looked up lazily so that `make deps` can run on a machine that has none yet.
+PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
+PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null)
+
+OPT := -O2
+ifeq ($(DEBUG),1)
+OPT := -O0 -g
+endif
+ifneq ($(SAN),)
+OPT += -g -fsanitize=$(SAN) -fno-omit-frame-pointer
+LDSAN := -fsanitize=$(SAN)
+endif
+
+WARN     := -Wall -Wextra -Werror -Wshadow -Wno-unused-parameter
+CPPFLAGS += -I. -I$(BUILD)/gen -DSUTURE_SOURCE_DIR=\"$(CURDIR)\" -DEIGEN_MPL2_ONLY
+CFLAGS   += -std=c11 $(OPT) $(WARN) -D_GNU_SOURCE
+CXXFLAGS += -std=c++17 $(OPT) $(WARN) -Wno-maybe-uninitialized
+LDLIBS   += -lpthread -lm -lrt
+
+# Each layer is one static library built from every source below its folder.
+find_src = $(shell find $(1) -name '*.c' -o -name '*.cpp' 2>/dev/null | sort)
+obj_of   = $(patsubst %,$(BUILD)/obj/%.o,$(1))
+
+CORE_SRC := $(call find_src,core)
+HAL_SRC  := $(call find_src,hal)
+MSGS_SRC := $(call find_src,msgs)
+SIM_SRC  := $(call find_src,sim_hal)
+APP_SRC  := $(filter-out app/main.cpp,$(call find_src,app))
+SUPPORT_SRC := $(call find_src,test/support)
+
+LIB_CORE := $(BUILD)/lib/libsuture_core.a
+LIB_HAL  := $(BUILD)/lib/libsuture_hal.a
+LIB_MSGS := $(BUILD)/lib/libsuture_msgs.a
+LIB_SIM  := $(BUILD)/lib/libsuture_sim.a
+LIB_APP  := $(BUILD)/lib/libsuture_app.a
+LIBS_ALL := $(LIB_APP) $(LIB_SIM) $(LIB_MSGS) $(LIB_HAL) $(LIB_CORE)
+
+SUTURE := $(BUILD)/bin/suture
+
+TEST_SRC  := $(sort $(wildcard test/unit/test_*.cpp))
+TEST_BINS := $(patsubst test/unit/%.cpp,$(BUILD)/test/%,$(TEST_SRC))
+BENCH_SRC  := $(sort $(wildcard test/bench/bench_*.cpp))
+BENCH_BINS := $(patsubst test/bench/%.cpp,$(BUILD)/benchbin/%,$(BENCH_SRC))
+
+GTEST_LIBS := -lgtest -lgtest_main
+-include test/bench/pinocchio.mk
+
+.PHONY: all build run test bench deps clean check-deps
+# Objects of test and bench binaries are not intermediates: keep them for incremental builds.
+.SECONDARY:
+.DEFAULT_GOAL := all
+
+all: check-deps
+	@$(MAKE) --no-print-directory build
+
+build: $(SUTURE) $(TEST_BINS) $(BENCH_BINS)
+
+check-deps:
+	@tools/ensure_deps.sh
+
+deps:
+	@tools/install_deps.sh
+
+run: check-deps
+	@$(MAKE) --no-print-directory $(SUTURE)
+	$(SUTURE) demo --config config/default.json
+
+test: check-deps
+	@$(MAKE) --no-print-directory $(SUTURE) $(TEST_BINS)
+	@tools/run_tests.sh $(BUILD)
+
+bench: check-deps
+	@$(MAKE) --no-print-directory $(SUTURE) $(BENCH_BINS)
+	@BUILD=$(BUILD) tools/run_benchmarks.sh $(BUILD)
+
+clean:
+	rm -rf build
+
+$(BUILD)/obj/%.c.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(PKG_CFLAGS) $(CFLAGS) -MMD -MP -c $< -o $@
+
+$(BUILD)/obj/%.cpp.o: %.cpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CPPFLAGS) $(PKG_CFLAGS) $(CXXFLAGS) -MMD -MP -c $< -o $@
+
+define static_lib
+$(1): $(call obj_of,$(2))
+	@mkdir -p $$(dir $$@)
+	rm -f $$@ && ar rcs $$@ $$^
+endef
+$(eval $(call static_lib,$(LIB_CORE),$(CORE_SRC)))
+$(eval $(call static_lib,$(LIB_HAL),$(HAL_SRC)))
+$(eval $(call static_lib,$(LIB_MSGS),$(MSGS_SRC)))
+$(eval $(call static_lib,$(LIB_SIM),$(SIM_SRC)))
+$(eval $(call static_lib,$(LIB_APP),$(APP_SRC)))
+
+$(SUTURE): $(BUILD)/obj/app/main.cpp.o $(LIBS_ALL)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDSAN) -o $@ $< $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
+
+$(BUILD)/test/%: $(BUILD)/obj/test/unit/%.cpp.o $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(GTEST_LIBS) $(PKG_LIBS) $(LDLIBS)
+
+$(BUILD)/benchbin/%: $(BUILD)/obj/test/bench/%.cpp.o $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
+
+-include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

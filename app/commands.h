@@ -1,0 +1,9 @@
+// The subcommands of the `suture` program. Each returns the process exit code.
+#pragma once
+
+namespace suture::app {
+
+int model_command(int argc, char** argv);
+int demo_command(int argc, char** argv);
+
+}  // namespace suture::app

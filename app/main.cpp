@@ -1,0 +1,43 @@
+// The `suture` program: one binary, one subcommand per job.
+#include <cstdio>
+#include <cstring>
+
+#include "app/commands.h"
+
+namespace {
+
+struct Subcommand {
+  const char* name;
+  int (*run)(int argc, char** argv);
+  const char* summary;
+};
+
+constexpr Subcommand kSubcommands[] = {
+    {"model", suture::app::model_command, "inspect a URDF: info, fk, jacobian, rnea, crba"},
+    {"demo", suture::app::demo_command, "a short simulated run of the arms from a configuration"},
+};
+
+void usage(std::FILE* out) {
+  std::fprintf(out, "usage: suture <command> [options]\n\ncommands:\n");
+  for (const Subcommand& c : kSubcommands) std::fprintf(out, "  %-8s %s\n", c.name, c.summary);
+  std::fprintf(out, "\n'suture <command> --help' describes each command.\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    usage(stderr);
+    return 2;
+  }
+  if (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h") || !std::strcmp(argv[1], "help")) {
+    usage(stdout);
+    return 0;
+  }
+  for (const Subcommand& c : kSubcommands) {
+    if (!std::strcmp(argv[1], c.name)) return c.run(argc - 1, argv + 1);
+  }
+  std::fprintf(stderr, "suture: unknown command '%s'\n", argv[1]);
+  usage(stderr);
+  return 2;
+}

@@ -1,0 +1,810 @@
+// The configuration parser: the key table, validation against it, and its Markdown rendering.
+// Start-up only (allocates, reads a file). No exception leaves this file.
+#include "core/config/config.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <type_traits>
+#include <unistd.h>
+
+namespace suture {
+
+namespace {
+
+// ordered_json keeps members in file order, so errors come out in the order of the file.
+using Json = nlohmann::ordered_json;
+
+constexpr double kUnbounded = std::numeric_limits<double>::quiet_NaN();
+constexpr double kIntMin = static_cast<double>(std::numeric_limits<int>::min());
+constexpr double kIntMax = static_cast<double>(std::numeric_limits<int>::max());
+
+const char* const kArmNames[kArmCount] = {"MTMR", "MTML", "PSM1", "PSM2"};
+const char* const kHalBackendNames[] = {"sim", "socketcan", "fpga", nullptr};
+
+// ---------------------------------------------------------------------------------------------
+// Building table rows. BIND(T, member) names a Config member and checks at compile time that it
+// has type T, so a row cannot write a double into an int.
+template <typename T>
+struct Bind {
+  void* (*field)(Config&);
+  int capacity;
+};
+#define BIND(T, member)                                                       \
+  Bind<T> {                                                                   \
+    [](Config& c) -> void* {                                                  \
+      std::add_pointer_t<T> typed = &c.member;                                                 \
+      return typed;                                                           \
+    },                                                                        \
+        static_cast<int>(sizeof(T))                                           \
+  }
+
+ConfigKey make_key(const char* path, ConfigType type, const char* default_json, double min,
+                   double max, const char* unit, const char* doc, void* (*field)(Config&),
+                   int capacity) {
+  ConfigKey k{};
+  k.path = path;
+  k.type = type;
+  k.default_json = default_json;
+  k.required = false;
+  k.required_if = nullptr;
+  k.min = min;
+  k.max = max;
+  k.array_length = 0;
+  k.enum_values = nullptr;
+  k.unit = unit;
+  k.doc = doc;
+  k.field = field;
+  k.capacity = capacity;
+  return k;
+}
+
+ConfigKey bool_key(const char* path, Bind<bool> b, const char* def, const char* doc) {
+  return make_key(path, ConfigType::kBool, def, kUnbounded, kUnbounded, "", doc, b.field, 0);
+}
+ConfigKey int_key(const char* path, Bind<int> b, const char* def, double min, double max,
+                  const char* unit, const char* doc) {
+  return make_key(path, ConfigType::kInteger, def, min, max, unit, doc, b.field, 0);
+}
+ConfigKey number_key(const char* path, Bind<double> b, const char* def, double min, double max,
+                     const char* unit, const char* doc) {
+  return make_key(path, ConfigType::kNumber, def, min, max, unit, doc, b.field, 0);
+}
+// min_length 1 rejects "", the default max is what the array holds.
+template <int N>
+ConfigKey string_key(const char* path, Bind<char[N]> b, const char* def, const char* doc) {
+  return make_key(path, ConfigType::kString, def, 1, N - 1, "", doc, b.field, b.capacity);
+}
+template <int N>
+ConfigKey path_key(const char* path, Bind<char[N]> b, const char* def, const char* doc) {
+  return make_key(path, ConfigType::kPath, def, 1, N - 1, "", doc, b.field, b.capacity);
+}
+template <typename E>
+ConfigKey enum_key(const char* path, Bind<E> b, const char* const* values, const char* def,
+                   const char* doc) {
+  static_assert(sizeof(E) == sizeof(int32_t), "enum fields are 32-bit");
+  ConfigKey k = make_key(path, ConfigType::kEnum, def, kUnbounded, kUnbounded, "", doc, b.field, 0);
+  k.enum_values = values;
+  return k;
+}
+template <int N>
+ConfigKey array_key(const char* path, Bind<double[N]> b, const char* def, double min, double max,
+                    const char* unit, const char* doc) {
+  static_assert(N <= kConfigMaxArrayLength, "raise kConfigMaxArrayLength");
+  ConfigKey k = make_key(path, ConfigType::kNumberArray, def, min, max, unit, doc, b.field, 0);
+  k.array_length = N;
+  return k;
+}
+// Must be present in every file. (No key uses it yet; later sections will.)
+[[maybe_unused]] ConfigKey required(ConfigKey k) {
+  k.required = true;
+  k.default_json = nullptr;
+  return k;
+}
+// Required when the bool key `condition` is true; otherwise absent means the struct's zero.
+ConfigKey required_if(ConfigKey k, const char* condition) {
+  k.required_if = condition;
+  k.default_json = nullptr;
+  return k;
+}
+
+// ---------------------------------------------------------------------------------------------
+// THE TABLE: the one place keys are defined. Keep the defaults equal to those in config.h.
+#define ARM_ROWS(I, NAME, TIP)                                                                    \
+  bool_key("/arms/" NAME "/present", BIND(bool, arms[I].present), "true",                         \
+           "Whether the arm takes part in this run; an absent arm needs no other key."),          \
+      required_if(path_key("/arms/" NAME "/urdf", BIND(char[kConfigPathLength], arms[I].urdf),    \
+                           nullptr, "URDF model of the arm (relative: to the config file)."),     \
+                  "/arms/" NAME "/present"),                                                      \
+      string_key("/arms/" NAME "/tip_frame", BIND(char[kConfigNameLength], arms[I].tip_frame),    \
+                 "\"" TIP "\"", "URDF link whose pose is the arm's controlled tip."),             \
+      array_key("/arms/" NAME "/base_position_m", BIND(double[3], arms[I].base_position_m),       \
+                "[0, 0, 0]", -100, 100, "m", "Origin of the arm base (URDF root) in the world."), \
+      array_key("/arms/" NAME "/base_rpy_rad", BIND(double[3], arms[I].base_rpy_rad), "[0, 0, 0]", \
+                -7, 7, "rad",                                                                     \
+                "Base orientation in the world, URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll).")
+
+const ConfigKey kKeys[] = {
+    enum_key("/hal/backend", BIND(HalBackend, hal.backend), kHalBackendNames, "\"sim\"",
+             "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
+
+    number_key("/loop/rate_hz", BIND(double, loop.rate_hz), "1000", 50, 5000, "Hz",
+               "Control loop rate."),
+    int_key("/loop/max_consecutive_overruns", BIND(int, loop.max_consecutive_overruns), "10", 1,
+            1000, "ticks", "Consecutive missed deadlines that latch a fault."),
+    bool_key("/loop/realtime/enabled", BIND(bool, loop.realtime.enabled), "false",
+             "Run the loop thread with SCHED_FIFO (needs the privilege)."),
+    int_key("/loop/realtime/priority", BIND(int, loop.realtime.priority), "80", 1, 99, "",
+            "SCHED_FIFO priority of the loop thread when realtime is enabled."),
+    int_key("/loop/realtime/cpu", BIND(int, loop.realtime.cpu), "-1", -1, 255, "",
+            "CPU the loop thread is pinned to; -1 = no affinity."),
+    bool_key("/loop/realtime/lock_memory", BIND(bool, loop.realtime.lock_memory), "true",
+             "Lock all memory (mlockall) before the loop starts, when realtime is enabled."),
+
+    ARM_ROWS(0, "MTMR", "handle"),
+    ARM_ROWS(1, "MTML", "handle"),
+    ARM_ROWS(2, "PSM1", "tool_tip"),
+    ARM_ROWS(3, "PSM2", "tool_tip"),
+
+    array_key("/world/gravity_mps2", BIND(double[3], world.gravity_mps2), "[0, 0, -9.81]", -100,
+              100, "m/s^2", "Gravity in the world frame."),
+
+    int_key("/sim/seed", BIND(int, sim.seed), "1", 0, kIntMax, "",
+            "Seed of every random source of the simulation (noise, scripted operator)."),
+    int_key("/sim/substeps", BIND(int, sim.substeps), "4", 1, 100, "",
+            "Integration steps of the simulated dynamics per control period."),
+    bool_key("/sim/realtime", BIND(bool, sim.realtime), "false",
+             "Pace the simulated clock to the wall clock; false runs as fast as possible."),
+};
+constexpr int kKeyCount = static_cast<int>(sizeof(kKeys) / sizeof(kKeys[0]));
+
+#undef ARM_ROWS
+#undef BIND
+
+// ---------------------------------------------------------------------------------------------
+// Text helpers.
+
+std::string format_number(double x) {
+  char buf[64];
+  snprintf(buf, sizeof buf, "%.15g", x);
+  return buf;
+}
+
+// RFC 6901 escaping of one reference token.
+std::string escape_token(const std::string& key) {
+  std::string out;
+  for (char ch : key) {
+    if (ch == '~') {
+      out += "~0";
+    } else if (ch == '/') {
+      out += "~1";
+    } else {
+      out += ch;
+    }
+  }
+  return out;
+}
+
+std::string quoted(const char* s) { return std::string("\"") + s + "\""; }
+
+std::string range_text(double min, double max, const char* unit) {
+  std::string r;
+  if (!std::isnan(min) && !std::isnan(max)) {
+    r = " in [" + format_number(min) + ", " + format_number(max) + "]";
+  } else if (!std::isnan(min)) {
+    r = " >= " + format_number(min);
+  } else if (!std::isnan(max)) {
+    r = " <= " + format_number(max);
+  }
+  if (!r.empty() && unit && *unit) r += std::string(" ") + unit;
+  return r;
+}
+
+// What a key expects, for messages: "a number in [50, 5000] Hz".
+std::string expectation(const ConfigKey& k) {
+  switch (k.type) {
+    case ConfigType::kBool:
+      return "a boolean (true or false)";
+    case ConfigType::kInteger:
+      return "an integer" + range_text(k.min, k.max, k.unit);
+    case ConfigType::kNumber:
+      return "a number" + range_text(k.min, k.max, k.unit);
+    case ConfigType::kString:
+    case ConfigType::kPath:
+      return std::string(k.type == ConfigType::kPath ? "a path string" : "a string") + " of " +
+             format_number(k.min) + " to " + format_number(k.max) + " bytes";
+    case ConfigType::kEnum: {
+      std::string s = "one of ";
+      for (int i = 0; k.enum_values[i]; ++i) s += (i ? ", " : "") + quoted(k.enum_values[i]);
+      return s;
+    }
+    case ConfigType::kNumberArray:
+      return "an array of " + std::to_string(k.array_length) + " numbers" +
+             (std::isnan(k.min) && std::isnan(k.max) ? std::string()
+                                                      : ", each" + range_text(k.min, k.max, k.unit));
+  }
+  return "?";
+}
+
+// What was found instead, for messages: "got string \"yes\"".
+std::string got(const Json& v) {
+  std::string text;
+  switch (v.type()) {
+    case Json::value_t::null:
+      return "got null";
+    case Json::value_t::object:
+      return "got an object";
+    case Json::value_t::array:
+      return "got an array of " + std::to_string(v.size()) + " element" + (v.size() == 1 ? "" : "s");
+    case Json::value_t::boolean:
+      return std::string("got boolean ") + (v.get<bool>() ? "true" : "false");
+    case Json::value_t::string:
+      text = v.dump(-1, ' ', false, Json::error_handler_t::replace);
+      if (text.size() > 60) text = text.substr(0, 56) + "...\"";
+      return "got string " + text;
+    default:
+      return "got number " + v.dump();
+  }
+}
+
+// "config.json:3:7" for the byte at `offset` (0-based) of `text`.
+void line_column(const char* text, size_t offset, size_t* line, size_t* column) {
+  size_t len = strlen(text);
+  if (offset > len) offset = len;
+  *line = 1;
+  size_t line_start = 0;
+  for (size_t i = 0; i < offset; ++i) {
+    if (text[i] == '\n') {
+      ++*line;
+      line_start = i + 1;
+    }
+  }
+  *column = offset - line_start + 1;
+}
+
+// nlohmann's "[json.exception.parse_error.101] parse error at line 1, column 5: syntax error
+// while parsing ..." without its prefix and position (we print our own).
+std::string strip_nlohmann_prefix(const std::string& what) {
+  std::string s = what;
+  if (!s.empty() && s[0] == '[') {
+    size_t close = s.find("] ");
+    if (close != std::string::npos) s = s.substr(close + 2);
+  }
+  if (s.rfind("parse error", 0) == 0) {
+    size_t colon = s.find(": ");
+    if (colon != std::string::npos) s = s.substr(colon + 2);
+  }
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The parser.
+
+int find_key(const std::string& path) {
+  for (int i = 0; i < kKeyCount; ++i) {
+    if (path == kKeys[i].path) return i;
+  }
+  return -1;
+}
+
+bool starts_with(const std::string& s, const std::string& prefix) {
+  return s.compare(0, prefix.size(), prefix) == 0;
+}
+
+// The distinct names one level below `pointer` ("" = root), in table order.
+std::vector<std::string> children_of(const std::string& pointer) {
+  std::vector<std::string> names;
+  const std::string prefix = pointer + "/";
+  for (int i = 0; i < kKeyCount; ++i) {
+    std::string p = kKeys[i].path;
+    if (!starts_with(p, prefix)) continue;
+    std::string name = p.substr(prefix.size());
+    name = name.substr(0, name.find('/'));
+    if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+  }
+  return names;
+}
+
+bool is_section(const std::string& pointer) { return !children_of(pointer).empty(); }
+
+std::string join(const std::vector<std::string>& names) {
+  std::string s;
+  for (size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + names[i];
+  return s;
+}
+
+class Parser {
+ public:
+  Parser(const char* label, const char* base_dir, ConfigErrors* errors)
+      : label_(label ? label : "<config>"),
+        base_dir_(base_dir ? base_dir : ""),
+        errors_(errors),
+        seen_(kKeyCount, false),
+        bad_(kKeyCount, false) {}
+
+  bool run(const char* text, Config* out) {
+    Json doc;
+    if (!parse_json(text, &doc)) return false;
+    if (!doc.is_object()) {
+      error_plain("expected a JSON object at the top level, " + got(doc));
+      return false;
+    }
+    walk(doc, "");
+    apply_defaults();
+    check_required();
+    if (error_count_ > 0) return false;
+    snprintf(config_.source_file, sizeof config_.source_file, "%s", label_.c_str());
+    if (out) *out = config_;
+    return true;
+  }
+
+  int error_count() const { return error_count_; }
+
+ private:
+  void error_plain(const std::string& what) {
+    ++error_count_;
+    if (errors_) errors_->add(label_ + ": " + what);
+  }
+  void error(const std::string& pointer, const std::string& what) {
+    error_plain(pointer + ": " + what);
+  }
+  // "file:line:column: what", the compiler convention editors understand.
+  void error_at(size_t line, size_t column, const std::string& what) {
+    ++error_count_;
+    if (errors_) {
+      errors_->add(label_ + ":" + std::to_string(line) + ":" + std::to_string(column) + ": " + what);
+    }
+  }
+
+  // Parses with a callback that reports duplicate keys (JSON lets the last silently win).
+  bool parse_json(const char* text, Json* doc) {
+    struct Frame {
+      bool is_object;
+      std::vector<std::string> keys;
+      std::string current;  // the reference token of the element being read
+      int next_index;
+    };
+    std::vector<Frame> stack;
+    std::vector<std::string> duplicates;
+    auto begin_element = [&stack]() {
+      if (!stack.empty() && !stack.back().is_object) {
+        stack.back().current = std::to_string(stack.back().next_index++);
+      }
+    };
+    Json::parser_callback_t callback = [&](int, Json::parse_event_t event, Json& parsed) {
+      switch (event) {
+        case Json::parse_event_t::object_start:
+        case Json::parse_event_t::array_start:
+          begin_element();
+          stack.push_back(Frame{event == Json::parse_event_t::object_start, {}, {}, 0});
+          break;
+        case Json::parse_event_t::object_end:
+        case Json::parse_event_t::array_end:
+          if (!stack.empty()) stack.pop_back();
+          break;
+        case Json::parse_event_t::key:
+          if (!stack.empty() && parsed.is_string()) {
+            const std::string& key = parsed.get_ref<const std::string&>();
+            Frame& top = stack.back();
+            top.current = escape_token(key);
+            if (std::find(top.keys.begin(), top.keys.end(), key) != top.keys.end()) {
+              std::string pointer;
+              for (const Frame& f : stack) pointer += "/" + f.current;
+              duplicates.push_back(pointer);
+            } else {
+              top.keys.push_back(key);
+            }
+          }
+          break;
+        case Json::parse_event_t::value:
+          begin_element();
+          break;
+      }
+      return true;
+    };
+    try {
+      *doc = Json::parse(text, text + strlen(text), callback, /*allow_exceptions=*/true,
+                         /*ignore_comments=*/false);
+    } catch (const Json::parse_error& e) {
+      // e.byte counts the characters read, the offending one included.
+      size_t line = 0, column = 0;
+      line_column(text, e.byte > 0 ? e.byte - 1 : 0, &line, &column);
+      error_at(line, column, "JSON syntax error: " + strip_nlohmann_prefix(e.what()));
+      return false;
+    } catch (const Json::exception& e) {
+      // e.g. out_of_range.406 "number overflow parsing '1e999'": no offset; find the token.
+      std::string what = "JSON error: " + strip_nlohmann_prefix(e.what());
+      size_t q = what.find("parsing '");
+      if (q != std::string::npos) {
+        std::string token = what.substr(q + 9);
+        token = token.substr(0, token.find('\''));
+        const char* hit = token.empty() ? nullptr : strstr(text, token.c_str());
+        if (hit) {
+          size_t line = 0, column = 0;
+          line_column(text, static_cast<size_t>(hit - text), &line, &column);
+          error_at(line, column, what);
+          return false;
+        }
+      }
+      error_plain(what);
+      return false;
+    }
+    for (const std::string& pointer : duplicates) {
+      error(pointer, "duplicate key (JSON would silently keep the last one)");
+    }
+    return true;
+  }
+
+  void walk(const Json& object, const std::string& pointer) {
+    for (const auto& item : object.items()) {
+      const std::string child = pointer + "/" + escape_token(item.key());
+      const Json& value = item.value();
+      int index = find_key(child);
+      if (index >= 0) {
+        seen_[index] = true;
+        if (!apply(kKeys[index], value, child, /*from_default=*/false)) bad_[index] = true;
+      } else if (is_section(child)) {
+        if (value.is_object()) {
+          walk(value, child);
+        } else {
+          error(child, "expected an object with keys among " + join(children_of(child)) + ", " +
+                           got(value));
+          broken_.push_back(child);
+        }
+      } else {
+        std::vector<std::string> known = children_of(pointer);
+        error(child, "unknown key (expected one of: " + join(known) + ")");
+      }
+    }
+  }
+
+  bool under_broken_section(const char* path) const {
+    for (const std::string& b : broken_) {
+      if (starts_with(path, b + "/")) return true;
+    }
+    return false;
+  }
+
+  void apply_defaults() {
+    for (int i = 0; i < kKeyCount; ++i) {
+      const ConfigKey& k = kKeys[i];
+      if (seen_[i] || !k.default_json) continue;
+      Json value;
+      try {
+        value = Json::parse(k.default_json);
+      } catch (const Json::exception&) {
+        error(k.path, std::string("internal error: the table's default is not JSON: ") +
+                          k.default_json);
+        continue;
+      }
+      if (!apply(k, value, k.path, /*from_default=*/true)) bad_[i] = true;
+    }
+  }
+
+  void check_required() {
+    for (int i = 0; i < kKeyCount; ++i) {
+      const ConfigKey& k = kKeys[i];
+      if (seen_[i] || under_broken_section(k.path)) continue;
+      if (k.required) {
+        error(k.path, "required key is missing (expected " + expectation(k) + ")");
+      } else if (k.required_if) {
+        int c = find_key(k.required_if);
+        if (c < 0 || kKeys[c].type != ConfigType::kBool) {
+          error(k.path, std::string("internal error: required_if names no bool key: ") +
+                            k.required_if);
+          continue;
+        }
+        if (bad_[c]) continue;  // already reported; its value is unknown
+        if (*static_cast<bool*>(kKeys[c].field(config_))) {
+          error(k.path, "required key is missing (expected " + expectation(k) +
+                            "; required when " + k.required_if + " is true)");
+        }
+      }
+    }
+  }
+
+  bool in_range(const ConfigKey& k, double x) const {
+    if (!std::isnan(k.min) && x < k.min) return false;
+    if (!std::isnan(k.max) && x > k.max) return false;
+    return true;
+  }
+
+  // Validates `value` against `k` and stores it. Errors name `pointer`.
+  bool apply(const ConfigKey& k, const Json& value, const std::string& pointer, bool from_default) {
+    const std::string prefix = from_default ? "internal error in the table's default: " : "";
+    auto fail = [&](const std::string& what) {
+      error(pointer, prefix + what);
+      return false;
+    };
+    void* field = k.field(config_);
+    switch (k.type) {
+      case ConfigType::kBool:
+        if (!value.is_boolean()) return fail("expected " + expectation(k) + ", " + got(value));
+        *static_cast<bool*>(field) = value.get<bool>();
+        return true;
+
+      case ConfigType::kInteger: {
+        if (!value.is_number_integer()) {
+          return fail("expected " + expectation(k) + ", " + got(value));
+        }
+        double x = value.get<double>();
+        double lo = std::isnan(k.min) ? kIntMin : std::max(k.min, kIntMin);
+        double hi = std::isnan(k.max) ? kIntMax : std::min(k.max, kIntMax);
+        if (!in_range(k, x) || x < lo || x > hi) {
+          return fail(value.dump() + " is out of range: expected " + expectation(k));
+        }
+        *static_cast<int*>(field) = static_cast<int>(x);
+        return true;
+      }
+
+      case ConfigType::kNumber: {
+        if (!value.is_number()) return fail("expected " + expectation(k) + ", " + got(value));
+        double x = value.get<double>();
+        if (!in_range(k, x)) {
+          return fail(value.dump() + " is out of range: expected " + expectation(k));
+        }
+        *static_cast<double*>(field) = x;
+        return true;
+      }
+
+      case ConfigType::kString:
+      case ConfigType::kPath: {
+        if (!value.is_string()) return fail("expected " + expectation(k) + ", " + got(value));
+        std::string s = value.get<std::string>();
+        if (s.find('\0') != std::string::npos) return fail("string contains a NUL character");
+        double n = static_cast<double>(s.size());
+        if (!in_range(k, n)) {
+          return fail("string of " + std::to_string(s.size()) + " bytes: expected " +
+                      expectation(k));
+        }
+        if (k.type == ConfigType::kPath && s[0] != '/' && !base_dir_.empty()) {
+          s = base_dir_ + (base_dir_.back() == '/' ? "" : "/") + s;
+          if (s.size() + 1 > static_cast<size_t>(k.capacity)) {
+            return fail("path is too long once resolved against " + base_dir_ + " (" +
+                        std::to_string(s.size()) + " bytes, at most " +
+                        std::to_string(k.capacity - 1) + ")");
+          }
+        }
+        if (s.size() + 1 > static_cast<size_t>(k.capacity)) {
+          return fail("internal error: the field holds " + std::to_string(k.capacity - 1) +
+                      " bytes");
+        }
+        memcpy(field, s.c_str(), s.size() + 1);
+        return true;
+      }
+
+      case ConfigType::kEnum: {
+        if (!value.is_string()) return fail("expected " + expectation(k) + ", " + got(value));
+        const std::string& s = value.get_ref<const std::string&>();
+        for (int32_t i = 0; k.enum_values[i]; ++i) {
+          if (s == k.enum_values[i]) {
+            memcpy(field, &i, sizeof i);
+            return true;
+          }
+        }
+        return fail("expected " + expectation(k) + ", " + got(value));
+      }
+
+      case ConfigType::kNumberArray: {
+        if (!value.is_array() || value.size() != static_cast<size_t>(k.array_length)) {
+          return fail("expected " + expectation(k) + ", " + got(value));
+        }
+        double x[kConfigMaxArrayLength];
+        bool ok = true;
+        for (int i = 0; i < k.array_length; ++i) {
+          const Json& e = value[static_cast<size_t>(i)];
+          const std::string element = pointer + "/" + std::to_string(i);
+          if (!e.is_number()) {
+            error(element, prefix + "expected a number, " + got(e));
+            ok = false;
+            continue;
+          }
+          x[i] = e.get<double>();
+          if (!in_range(k, x[i])) {
+            error(element, prefix + e.dump() + " is out of range: expected a number" +
+                               range_text(k.min, k.max, k.unit));
+            ok = false;
+          }
+        }
+        if (!ok) return false;
+        memcpy(field, x, sizeof(double) * static_cast<size_t>(k.array_length));
+        return true;
+      }
+    }
+    return fail("internal error: unknown key type");
+  }
+
+  std::string label_;
+  std::string base_dir_;
+  ConfigErrors* errors_;
+  Config config_;
+  std::vector<bool> seen_;
+  std::vector<bool> bad_;
+  std::vector<std::string> broken_;  // sections that were not objects
+  int error_count_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Markdown.
+
+std::string md_escape(const std::string& s) {
+  std::string out;
+  for (char ch : s) {
+    if (ch == '|') out += '\\';
+    out += ch;
+  }
+  return out;
+}
+
+std::string md_type(const ConfigKey& k) {
+  switch (k.type) {
+    case ConfigType::kBool: return "bool";
+    case ConfigType::kInteger: return "integer";
+    case ConfigType::kNumber: return "number";
+    case ConfigType::kString: return "string";
+    case ConfigType::kPath: return "path";
+    case ConfigType::kEnum: return "enum";
+    case ConfigType::kNumberArray: return "number[" + std::to_string(k.array_length) + "]";
+  }
+  return "?";
+}
+
+std::string md_default(const ConfigKey& k) {
+  if (k.required) return "**required**";
+  if (k.required_if) return std::string("required if `") + k.required_if + "`";
+  if (k.default_json) return std::string("`") + k.default_json + "`";
+  return "";
+}
+
+std::string md_range(const ConfigKey& k) {
+  switch (k.type) {
+    case ConfigType::kBool:
+      return "";
+    case ConfigType::kEnum: {
+      std::string s;
+      for (int i = 0; k.enum_values[i]; ++i) {
+        s += std::string(i ? ", " : "") + "`\"" + k.enum_values[i] + "\"`";
+      }
+      return s;
+    }
+    case ConfigType::kString:
+    case ConfigType::kPath:
+      return "length " + format_number(k.min) + " .. " + format_number(k.max);
+    default:
+      break;
+  }
+  if (!std::isnan(k.min) && !std::isnan(k.max)) {
+    return format_number(k.min) + " .. " + format_number(k.max);
+  }
+  if (!std::isnan(k.min)) return ">= " + format_number(k.min);
+  if (!std::isnan(k.max)) return "<= " + format_number(k.max);
+  return "";
+}
+
+std::string keys_markdown() {
+  std::string s;
+  s += "| Key | Type | Default | Range | Unit | Description |\n";
+  s += "|---|---|---|---|---|---|\n";
+  for (int i = 0; i < kKeyCount; ++i) {
+    const ConfigKey& k = kKeys[i];
+    s += "| `" + md_escape(k.path) + "` | " + md_type(k) + " | " + md_escape(md_default(k)) +
+         " | " + md_escape(md_range(k)) + " | " + md_escape(k.unit) + " | " + md_escape(k.doc) +
+         " |\n";
+  }
+  return s;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Public API.
+
+const char* arm_name(int arm) { return arm >= 0 && arm < kArmCount ? kArmNames[arm] : "?"; }
+
+const char* hal_backend_name(HalBackend backend) {
+  int i = static_cast<int>(backend);
+  return i >= 0 && i < 3 ? kHalBackendNames[i] : "?";
+}
+
+void ConfigErrors::print(FILE* stream) const {
+  for (const std::string& m : messages) fprintf(stream, "%s\n", m.c_str());
+}
+
+const ConfigKey* config_keys(int* count) {
+  if (count) *count = kKeyCount;
+  return kKeys;
+}
+
+bool parse_config_text(const char* text, const char* file_label, const char* base_dir, Config* out,
+                       ConfigErrors* errors) {
+  const char* label = file_label ? file_label : "<config>";
+  try {
+    if (!text) {
+      if (errors) errors->add(std::string(label) + ": no text");
+      return false;
+    }
+    Parser parser(label, base_dir, errors);
+    return parser.run(text, out);
+  } catch (const std::exception& e) {
+    try {
+      if (errors) errors->add(std::string(label) + ": internal error: " + e.what());
+    } catch (...) {
+    }
+  } catch (...) {
+  }
+  return false;
+}
+
+bool load_config(const char* path, Config* out, ConfigErrors* errors) {
+  try {
+    if (!path || !*path) {
+      if (errors) errors->add("<config>: no configuration file given");
+      return false;
+    }
+    FILE* f = fopen(path, "rb");
+    if (!f) {
+      if (errors) errors->add(std::string(path) + ": cannot open: " + strerror(errno));
+      return false;
+    }
+    std::string text;
+    char buf[4096];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
+    bool read_error = ferror(f) != 0;
+    int saved_errno = errno;
+    fclose(f);
+    if (read_error) {
+      if (errors) errors->add(std::string(path) + ": cannot read: " + strerror(saved_errno));
+      return false;
+    }
+    if (text.find('\0') != std::string::npos) {
+      size_t line = 0, column = 0;
+      line_column(text.c_str(), text.size(), &line, &column);  // up to the NUL
+      if (errors) {
+        errors->add(std::string(path) + ":" + std::to_string(line) + ":" + std::to_string(column) +
+                    ": JSON syntax error: NUL byte in the file");
+      }
+      return false;
+    }
+
+    // The directory of the file, absolute.
+    std::string p = path;
+    size_t slash = p.rfind('/');
+    std::string dir = slash == std::string::npos ? "" : (slash == 0 ? "/" : p.substr(0, slash));
+    if (dir.empty() || dir[0] != '/') {
+      char cwd[4096];
+      if (getcwd(cwd, sizeof cwd)) {
+        dir = dir.empty() ? std::string(cwd) : std::string(cwd) + "/" + dir;
+      } else if (dir.empty()) {
+        dir = ".";
+      }
+    }
+    return parse_config_text(text.c_str(), path, dir.c_str(), out, errors);
+  } catch (const std::exception& e) {
+    try {
+      if (errors) errors->add(std::string(path ? path : "<config>") + ": internal error: " + e.what());
+    } catch (...) {
+    }
+  } catch (...) {
+  }
+  return false;
+}
+
+std::string config_keys_markdown() {
+  try {
+    return keys_markdown();
+  } catch (...) {
+    return std::string();
+  }
+}
+
+void print_config_keys_markdown(FILE* stream) {
+  std::string s = config_keys_markdown();
+  fwrite(s.data(), 1, s.size(), stream);
+}
+
+}  // namespace suture

@@ -1,0 +1,99 @@
+#include "core/loop/control_loop.h"
+
+#include <cmath>
+#include <cstring>
+#include <ctime>
+
+namespace suture {
+namespace {
+
+// Wall-clock cost of a tick, independent of the HAL clock (which a simulator may freeze during the
+// tick). clock_gettime on CLOCK_MONOTONIC is served by the vDSO: no system call.
+int64_t monotonic_ns() {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+}  // namespace
+
+void fill_safe_output(const hal_input_frame& in, hal_output_frame& out) {
+  out.sequence = in.sequence;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    hal_arm_output& arm = out.arm[a];
+    arm.mode = HAL_MODE_DISABLED;
+    arm.amplifier_enable = 0;
+    for (int i = 0; i < HAL_MAX_AXES; ++i) {
+      arm.effort[i] = 0.0;
+      arm.velocity[i] = 0.0;
+      arm.position[i] = in.arm[a].position[i];
+    }
+  }
+}
+
+bool ControlLoop::start(const hal_handle& hal, const LoopSettings& settings, const LoopCallbacks& callbacks) {
+  if (!(settings.rate_hz > 0.0) || !hal.methods || !callbacks.controller) return false;
+  hal_ = hal;
+  settings_ = settings;
+  callbacks_ = callbacks;
+  period_ns_ = static_cast<int64_t>(std::llround(1e9 / settings.rate_hz));
+  next_deadline_ns_ = hal_.methods->now_ns(hal_.backend) + period_ns_;
+  faults_ = 0;
+  stats_ = LoopStatistics{};
+  std::memset(&in_, 0, sizeof in_);
+  std::memset(&out_, 0, sizeof out_);
+  return true;
+}
+
+void ControlLoop::step() {
+  const hal_methods& hal = *hal_.methods;
+  const int64_t tick_start = monotonic_ns();
+
+  if (hal.read(hal_.backend, &in_) != 0) {
+    ++stats_.read_failures;
+    faults_ |= static_cast<uint32_t>(LoopFault::kReadFailed);
+  }
+  if (faults_ == 0) {
+    if (!callbacks_.controller(callbacks_.context, in_, out_)) faults_ |= static_cast<uint32_t>(LoopFault::kController);
+  }
+  if (faults_ != 0) fill_safe_output(in_, out_);
+  out_.sequence = in_.sequence;
+  watchdog_ ^= 1u;
+  out_.watchdog_kick = watchdog_;
+  if (hal.write(hal_.backend, &out_) != 0) {
+    faults_ |= static_cast<uint32_t>(LoopFault::kWriteFailed);
+  }
+
+  ++stats_.ticks;
+  stats_.last_tick_ns = monotonic_ns() - tick_start;
+  if (stats_.last_tick_ns > stats_.worst_tick_ns) stats_.worst_tick_ns = stats_.last_tick_ns;
+  if (callbacks_.telemetry) callbacks_.telemetry(callbacks_.context, in_, out_, stats_, faults_);
+
+  const int64_t tick_end = hal.now_ns(hal_.backend);
+  const int64_t lateness = tick_end - next_deadline_ns_;
+  if (lateness > 0) {
+    ++stats_.overruns;
+    ++stats_.consecutive_overruns;
+    stats_.last_overrun_tick = stats_.ticks;
+    stats_.last_overrun_time_ns = tick_end;
+    if (lateness > stats_.worst_lateness_ns) stats_.worst_lateness_ns = lateness;
+    if (stats_.consecutive_overruns > settings_.max_consecutive_overruns) {
+      faults_ |= static_cast<uint32_t>(LoopFault::kOverruns);
+    }
+    // Re-phase: skip the deadlines already missed instead of running catch-up ticks.
+    next_deadline_ns_ += (lateness / period_ns_ + 1) * period_ns_;
+  } else {
+    stats_.consecutive_overruns = 0;
+  }
+  hal.sleep_until(hal_.backend, next_deadline_ns_);
+  next_deadline_ns_ += period_ns_;
+}
+
+void ControlLoop::run(uint64_t count, const volatile bool* stop) {
+  for (uint64_t i = 0; i < count; ++i) {
+    if (stop && *stop) break;
+    step();
+  }
+}
+
+}  // namespace suture

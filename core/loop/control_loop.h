@@ -1,0 +1,85 @@
+// The periodic control loop: one tick per period, sleeping to absolute deadlines on the HAL clock.
+//
+//   read input frame -> controller -> write output frame -> telemetry hook -> sleep to deadline
+//
+// One direction, one pass. All state lives in this struct and in what the caller allocated
+// before start(); a tick allocates nothing and makes no system call of its own (the HAL's
+// read/write/sleep are the backend's business). A tick that ends after its deadline is an
+// overrun: counted, its lateness recorded, and the schedule re-phased so that the loop never
+// runs a burst of catch-up ticks; too many in a row is a fault, and from then on every output
+// frame is the safe state.
+#pragma once
+
+#include <cstdint>
+
+#include "hal/hal.h"
+
+namespace suture {
+
+struct LoopStatistics {
+  uint64_t ticks = 0;
+  uint64_t overruns = 0;
+  uint32_t consecutive_overruns = 0;
+  int64_t worst_lateness_ns = 0;     // how far past its deadline the worst tick ended
+  uint64_t last_overrun_tick = 0;
+  int64_t last_overrun_time_ns = 0;  // HAL clock
+  int64_t last_tick_ns = 0;          // wall-clock cost of read..telemetry of the latest tick
+  int64_t worst_tick_ns = 0;
+  uint64_t read_failures = 0;
+};
+
+enum class LoopFault : uint32_t {
+  kNone = 0,
+  kOverruns = 1u << 0,     // more than max_consecutive_overruns in a row
+  kReadFailed = 1u << 1,   // the HAL returned no valid input frame
+  kWriteFailed = 1u << 2,
+  kController = 1u << 3,   // the controller asked for the safe state
+};
+
+struct LoopSettings {
+  double rate_hz = 1000.0;
+  uint32_t max_consecutive_overruns = 10;
+};
+
+// What runs inside a tick. `controller` fills the output frame from the input frame and returns
+// false to latch a controller fault (the loop then writes the safe state). `telemetry` sees the
+// finished tick; it must be cheap and must not block.
+struct LoopCallbacks {
+  void* context = nullptr;
+  bool (*controller)(void* context, const hal_input_frame& in, hal_output_frame& out) = nullptr;
+  void (*telemetry)(void* context, const hal_input_frame& in, const hal_output_frame& out,
+                    const LoopStatistics& stats, uint32_t faults) = nullptr;
+};
+
+// Every arm amplifier off: what the robot does on any fault.
+void fill_safe_output(const hal_input_frame& in, hal_output_frame& out);
+
+class ControlLoop {
+ public:
+  // Start-up. Returns false if the settings are unusable (a non-positive rate).
+  bool start(const hal_handle& hal, const LoopSettings& settings, const LoopCallbacks& callbacks);
+  // One period: the tick and the sleep to the next deadline.
+  void step();
+  // Runs `count` periods, or until *stop becomes true if stop is given.
+  void run(uint64_t count, const volatile bool* stop = nullptr);
+
+  const LoopStatistics& statistics() const { return stats_; }
+  uint32_t faults() const { return faults_; }
+  int64_t period_ns() const { return period_ns_; }
+  const hal_input_frame& last_input() const { return in_; }
+  const hal_output_frame& last_output() const { return out_; }
+
+ private:
+  hal_handle hal_{};
+  LoopSettings settings_;
+  LoopCallbacks callbacks_;
+  int64_t period_ns_ = 0;
+  int64_t next_deadline_ns_ = 0;
+  uint32_t faults_ = 0;
+  uint8_t watchdog_ = 0;
+  LoopStatistics stats_;
+  hal_input_frame in_{};
+  hal_output_frame out_{};
+};
+
+}  // namespace suture

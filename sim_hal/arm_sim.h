@@ -1,0 +1,159 @@
+// One simulated arm: the rigid-body dynamics of its URDF model (core/model) driven by what a
+// dVRK arm's amplifiers and joint servos would do with the HAL command, plus joint friction,
+// stiff joint limits, brakes and an external load at the tip frame.
+//
+// The equation integrated at every simulation step (joint space, n = model.dof):
+//   (M(q) + diag(armature)) qdd + C(q, qd) qd + g(q) = tau_actuator + tau_friction + tau_limit
+//                                                      + tau_brake + J^T(q) w_tip
+// with semi-implicit Euler (qd += dt qdd; q += dt qd). The stiff, local terms (servo PD, joint
+// friction, limit springs, brakes, the operator's hand spring) are linearised and taken
+// implicitly, so the reference stack's gains stay stable on the very light wrist links and with
+// a single step per control period; the rest (Coriolis, gravity, contact wrenches) is explicit.
+//
+// Modes (hal_command_mode, from the latest hal_arm_output; amplifier_enable = 0 means DISABLED):
+//   DISABLED  zero actuator effort; joints flagged in ArmSimParams::brake are held by their brake
+//             (a stiff, critically damped spring anchored where the brake engaged).
+//   EFFORT    the commanded efforts, saturated at the URDF effort limits.
+//   HOLD      the joint servo around the position at the moment HOLD began.
+//   POSITION  the joint servo to the commanded position (velocity field = velocity feed-forward).
+//   VELOCITY  the joint servo to a reference that integrates the commanded velocity, starting
+//             from the position at the moment VELOCITY began.
+// Servo: tau = Kp e + Kd ed + Ki int(e) [+ g(q) when gravity_feedforward], saturated at the
+// URDF effort limit (a saturated joint is integrated explicitly at the limit).
+//
+// A prescribed axis (the MTM gripper) is not dynamic: it follows its target as a first-order lag
+// and enters the other joints' equation only through its (known) acceleration.
+//
+// Frames: the arm base is placed in the world by base_in_world; loads and reported tip states
+// are in world axes. Nothing here allocates after init().
+#pragma once
+
+#include <string>
+
+#include "core/model/model.h"
+#include "hal/hal.h"
+
+namespace suture::sim {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+// A wrench at the origin of an arm's tip frame, world axes.
+struct Wrench {
+  Vec3 force = Vec3::Zero();   // N
+  Vec3 torque = Vec3::Zero();  // N m
+};
+
+// An external load on the tip frame: a wrench at the current state plus its local derivatives
+// (how it changes with the tip's displacement and twist), which the integrator takes implicitly.
+// For a constant wrench leave both matrices zero. Rows [force; torque], columns [linear;
+// angular], world axes; displacement and twist of the tip frame origin.
+struct TipLoad {
+  Wrench wrench;
+  Mat6 stiffness = Mat6::Zero();  // -d wrench / d displacement
+  Mat6 damping = Mat6::Zero();    // -d wrench / d twist
+};
+
+// Everything about one simulated arm that the URDF does not say. Arrays are indexed by joint.
+struct ArmSimParams {
+  double armature[kMaxJoints] = {};  // reflected rotor inertia added to M's diagonal, kg m^2 or kg
+  double servo_kp[kMaxJoints] = {};  // N m/rad or N/m
+  double servo_kd[kMaxJoints] = {};  // N m s/rad or N s/m
+  double servo_ki[kMaxJoints] = {};  // N m/(rad s) or N/(m s)
+  double servo_integral_limit[kMaxJoints] = {};  // |int(e)| bound, rad s or m s
+  bool gravity_feedforward = true;   // servo modes add g(q) of the arm's own model
+  bool brake[kMaxJoints] = {};       // engaged in DISABLED
+  double brake_stiffness_revolute = 1000.0;    // N m/rad
+  double brake_stiffness_prismatic = 1.0e5;    // N/m
+  double limit_stiffness_revolute = 100.0;     // N m/rad, per rad beyond the URDF limit
+  double limit_stiffness_prismatic = 1.0e4;    // N/m
+  // Coulomb friction is F tanh(qd / width): the width is the velocity of the smooth transition.
+  double coulomb_width_revolute = 0.01;   // rad/s
+  double coulomb_width_prismatic = 0.001; // m/s
+  int prescribed_axis = -1;                 // -1: none
+  double prescribed_time_constant_s = 0.05;
+  double initial_position[kMaxJoints] = {};
+  // Measurement noise (standard deviations), drawn by the backend from its seeded generator.
+  double position_noise = 0.0;  // rad or m
+  double velocity_noise = 0.0;  // rad/s or m/s
+  double effort_noise = 0.0;    // N m or N
+};
+
+// Defaults for the MTM (master) and PSM (patient side) models shipped in config/urdf/.
+ArmSimParams default_mtm_params();
+ArmSimParams default_psm_params();
+
+class ArmSim {
+ public:
+  // Start-up. Copies the model, expresses world gravity in the arm base (model.gravity_base)
+  // and places the arm at params.initial_position. Returns false with *error filled on a bad
+  // tip frame or an out-of-range prescribed axis.
+  bool init(const RobotModel& model, const Pose& base_in_world, const Vec3& gravity_world,
+            int tip_frame, const ArmSimParams& params, std::string* error);
+
+  // Places the arm (tests, study set-up). Sizes must equal dof().
+  void set_state(const JointVector& q, const JointVector& qd);
+  // The latest command from the controller; applies from the next step until replaced.
+  void command(const hal_arm_output& out);
+  // Forces DISABLED whatever the command (amplifier fault, watchdog expiry).
+  void set_forced_disabled(bool disabled);
+  // The external load on the tip frame, applied from the next step until replaced.
+  void set_tip_load(const TipLoad& load);
+  // Target of the prescribed axis (the MTM gripper angle the operator holds).
+  void set_prescribed_target(double target);
+
+  // Dynamics terms and kinematics at the current state; cheap when nothing changed since the
+  // last call. step() calls it; call it yourself before reading the tip state after set_state.
+  void prepare();
+  // Advances the state by dt seconds.
+  void step(double dt);
+
+  int dof() const { return model_.dof; }
+  const RobotModel& model() const { return model_; }
+  const Pose& base_in_world() const { return base_in_world_; }
+  int tip_frame() const { return tip_frame_; }
+  const JointVector& position() const { return q_; }
+  const JointVector& velocity() const { return qd_; }
+  // The actuator effort of the latest step (what a motor current sensor measures).
+  const JointVector& actuator_effort() const { return actuator_effort_; }
+  hal_command_mode active_mode() const { return active_mode_; }
+  const ArmSimParams& params() const { return params_; }
+
+  // Valid after prepare() on the current state.
+  const Pose& tip_pose_world() const { return tip_pose_world_; }
+  const Vec6& tip_twist_world() const { return tip_twist_world_; }  // [linear; angular]
+  Pose body_pose_world(int body) const { return base_in_world_ * ws_.body_pose[body]; }
+
+ private:
+  struct JointTerms;  // the per-joint local forces and their implicit gains (arm_sim.cpp)
+
+  void update_mode();
+  void servo_terms(int joint, double reference, double reference_velocity, JointTerms& terms) const;
+  bool uses_gravity_feedforward() const;
+
+  RobotModel model_;
+  ModelWorkspace ws_;
+  ArmSimParams params_;
+  Pose base_in_world_;
+  int tip_frame_ = -1;
+
+  JointVector q_, qd_, actuator_effort_;
+  hal_arm_output command_{};
+  bool forced_disabled_ = false;
+  TipLoad tip_load_;
+  double prescribed_target_ = 0.0;
+
+  hal_command_mode active_mode_ = HAL_MODE_DISABLED;
+  JointVector anchor_;          // HOLD position, brake anchors, VELOCITY reference
+  JointVector servo_integral_;
+
+  // prepare()'s results.
+  bool prepared_ = false;
+  JointMatrix mass_;
+  JointVector bias_;            // C(q, qd) qd + g(q)
+  JointVector gravity_;         // g(q), when a servo needs it
+  Jacobian tip_jacobian_base_;  // kWorld Jacobian of the tip frame, base axes
+  Pose tip_pose_world_;
+  Vec6 tip_twist_world_ = Vec6::Zero();
+};
+
+}  // namespace suture::sim

@@ -1,0 +1,195 @@
+// The loop against a scripted fake backend whose clock the test controls.
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "core/loop/control_loop.h"
+#include "test/support/alloc_counter.h"
+
+using namespace suture;
+
+namespace {
+
+struct FakeBackend {
+  int64_t now = 0;
+  uint64_t sequence = 0;
+  int64_t extra_read_ns = 0;      // simulated time a read takes (an overrun when large)
+  int fail_read_at = -1;          // read index that fails
+  uint64_t reads = 0;
+  std::vector<hal_output_frame> written;
+  std::vector<int64_t> sleeps;
+};
+
+FakeBackend* fake(hal_backend* b) { return reinterpret_cast<FakeBackend*>(b); }
+
+int fake_read(hal_backend* b, hal_input_frame* in) {
+  FakeBackend* f = fake(b);
+  f->now += f->extra_read_ns;
+  in->sequence = ++f->sequence;
+  in->timestamp_ns = f->now;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    in->arm[a].present = 1;
+    in->arm[a].axis_count = 7;
+    for (int i = 0; i < HAL_MAX_AXES; ++i) in->arm[a].position[i] = 0.1 * i + a;
+  }
+  return static_cast<int64_t>(f->reads++) == f->fail_read_at ? -1 : 0;
+}
+int fake_write(hal_backend* b, const hal_output_frame* out) {
+  if (fake(b)->written.size() < fake(b)->written.capacity()) fake(b)->written.push_back(*out);
+  return 0;
+}
+int64_t fake_now(hal_backend* b) { return fake(b)->now; }
+void fake_sleep(hal_backend* b, int64_t deadline) {
+  FakeBackend* f = fake(b);
+  if (f->sleeps.size() < f->sleeps.capacity()) f->sleeps.push_back(deadline);
+  if (deadline > f->now) f->now = deadline;
+}
+void fake_faults(hal_backend*, hal_fault_report* r) { *r = hal_fault_report{}; }
+void fake_close(hal_backend*) {}
+
+const hal_methods kFakeMethods = {HAL_INTERFACE_VERSION, "fake", nullptr, fake_read, fake_write,
+                                  fake_now, fake_sleep, fake_faults, fake_close};
+
+struct Counting {
+  int calls = 0;
+  bool healthy = true;
+};
+
+bool effort_controller(void* ctx, const hal_input_frame& in, hal_output_frame& out) {
+  Counting* c = static_cast<Counting*>(ctx);
+  ++c->calls;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    out.arm[a].mode = HAL_MODE_EFFORT;
+    out.arm[a].amplifier_enable = 1;
+    out.arm[a].effort[0] = 1.0 + static_cast<double>(in.sequence);
+  }
+  return c->healthy;
+}
+
+struct Fixture {
+  FakeBackend backend;
+  Counting counting;
+  ControlLoop loop;
+  Fixture(int ticks, LoopSettings settings = LoopSettings{}) {
+    backend.written.reserve(ticks);
+    backend.sleeps.reserve(ticks);
+    hal_handle h{&kFakeMethods, reinterpret_cast<hal_backend*>(&backend)};
+    LoopCallbacks cb;
+    cb.context = &counting;
+    cb.controller = effort_controller;
+    EXPECT_TRUE(loop.start(h, settings, cb));
+  }
+};
+
+}  // namespace
+
+TEST(ControlLoop, SleepsToAbsoluteDeadlinesOnePeriodApart) {
+  Fixture f(100);
+  f.loop.run(100);
+  ASSERT_EQ(f.backend.sleeps.size(), 100u);
+  for (size_t i = 0; i < f.backend.sleeps.size(); ++i) {
+    EXPECT_EQ(f.backend.sleeps[i], static_cast<int64_t>(i + 1) * 1000000) << i;
+  }
+  EXPECT_EQ(f.loop.statistics().ticks, 100u);
+  EXPECT_EQ(f.loop.statistics().overruns, 0u);
+  EXPECT_EQ(f.counting.calls, 100);
+  EXPECT_EQ(f.backend.written.back().arm[0].effort[0], 101.0);
+  EXPECT_EQ(f.backend.written.back().sequence, 100u);
+}
+
+TEST(ControlLoop, ConfiguredRateSetsThePeriod) {
+  LoopSettings s;
+  s.rate_hz = 200.0;
+  Fixture f(3, s);
+  f.loop.run(3);
+  EXPECT_EQ(f.loop.period_ns(), 5000000);
+  EXPECT_EQ(f.backend.sleeps[2], 15000000);
+}
+
+TEST(ControlLoop, CountsAnOverrunRecordsItsLatenessAndRephases) {
+  Fixture f(10);
+  f.loop.run(3);
+  f.backend.extra_read_ns = 2500000;  // this tick ends 2.5 ms after its start, 1.5 ms late
+  f.loop.step();
+  f.backend.extra_read_ns = 0;
+  f.loop.run(2);
+  const LoopStatistics& s = f.loop.statistics();
+  EXPECT_EQ(s.overruns, 1u);
+  EXPECT_EQ(s.last_overrun_tick, 4u);
+  EXPECT_EQ(s.worst_lateness_ns, 1500000);
+  EXPECT_EQ(s.consecutive_overruns, 0u);
+  // Deadlines 1,2,3 ms; the 4th tick started at 3 ms and ended at 5.5 ms: next grid point 6 ms.
+  EXPECT_EQ(f.backend.sleeps[3], 6000000);
+  EXPECT_EQ(f.backend.sleeps[4], 7000000);
+  EXPECT_EQ(f.loop.faults(), 0u);
+}
+
+TEST(ControlLoop, TooManyConsecutiveOverrunsLatchAFaultAndTheSafeState) {
+  LoopSettings s;
+  s.max_consecutive_overruns = 3;
+  Fixture f(20, s);
+  f.backend.extra_read_ns = 1500000;
+  f.loop.run(4);
+  EXPECT_EQ(f.loop.statistics().consecutive_overruns, 4u);
+  EXPECT_EQ(f.loop.faults(), static_cast<uint32_t>(LoopFault::kOverruns));
+  EXPECT_EQ(f.backend.written[3].arm[0].mode, HAL_MODE_EFFORT);  // the fault is seen after tick 4
+  f.backend.extra_read_ns = 0;
+  f.loop.run(2);
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    EXPECT_EQ(f.backend.written[4].arm[a].mode, HAL_MODE_DISABLED);
+    EXPECT_EQ(f.backend.written[4].arm[a].amplifier_enable, 0);
+    EXPECT_EQ(f.backend.written[4].arm[a].effort[0], 0.0);
+  }
+  EXPECT_EQ(f.loop.faults(), static_cast<uint32_t>(LoopFault::kOverruns));  // latched
+}
+
+TEST(ControlLoop, AFailedReadPutsTheRobotInTheSafeStateThatSameTick) {
+  Fixture f(10);
+  f.backend.fail_read_at = 2;
+  f.loop.run(5);
+  EXPECT_EQ(f.backend.written[1].arm[2].mode, HAL_MODE_EFFORT);
+  EXPECT_EQ(f.backend.written[2].arm[2].mode, HAL_MODE_DISABLED);
+  EXPECT_EQ(f.backend.written[4].arm[2].mode, HAL_MODE_DISABLED);
+  EXPECT_EQ(f.counting.calls, 2);
+  EXPECT_EQ(f.loop.statistics().read_failures, 1u);
+  EXPECT_TRUE(f.loop.faults() & static_cast<uint32_t>(LoopFault::kReadFailed));
+}
+
+TEST(ControlLoop, AControllerFaultLatchesTheSafeState) {
+  Fixture f(10);
+  f.loop.run(2);
+  f.counting.healthy = false;
+  f.loop.run(1);
+  f.counting.healthy = true;
+  f.loop.run(2);
+  EXPECT_EQ(f.backend.written[2].arm[0].mode, HAL_MODE_DISABLED);
+  EXPECT_EQ(f.backend.written[4].arm[0].mode, HAL_MODE_DISABLED);
+  EXPECT_EQ(f.counting.calls, 3);
+}
+
+TEST(ControlLoop, WatchdogKickTogglesEveryTick) {
+  Fixture f(6);
+  f.loop.run(6);
+  for (size_t i = 1; i < f.backend.written.size(); ++i) {
+    EXPECT_NE(f.backend.written[i].watchdog_kick, f.backend.written[i - 1].watchdog_kick);
+  }
+}
+
+TEST(ControlLoop, RejectsANonPositiveRate) {
+  FakeBackend b;
+  ControlLoop loop;
+  LoopSettings s;
+  s.rate_hz = 0.0;
+  LoopCallbacks cb;
+  cb.controller = effort_controller;
+  EXPECT_FALSE(loop.start(hal_handle{&kFakeMethods, reinterpret_cast<hal_backend*>(&b)}, s, cb));
+}
+
+TEST(ControlLoop, AllocatesNothingAfterStart) {
+  if (!test_support::allocation_counting_active()) GTEST_SKIP() << "sanitizer build owns malloc";
+  Fixture f(5000);
+  const test_support::AllocationScope scope;
+  f.loop.run(5000);
+  EXPECT_EQ(scope.allocations(), 0u);
+  EXPECT_EQ(f.loop.statistics().ticks, 5000u);
+}

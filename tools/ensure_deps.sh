@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Runs tools/install_deps.sh only when something the build needs is missing.
+set -uo pipefail
+missing=()
+for pkg in eigen3 urdfdom ccd lcm glib-2.0 nlohmann_json; do
+  pkg-config --exists "$pkg" 2>/dev/null || missing+=("pkg-config:$pkg")
+done
+for header in /usr/include/gtest/gtest.h /usr/include/benchmark/benchmark.h; do
+  [ -f "$header" ] || missing+=("$header")
+done
+for tool in check_urdf lcm-gen; do
+  command -v "$tool" >/dev/null 2>&1 || missing+=("command:$tool")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "suture: missing ${missing[*]}; running make deps"
+  exec "$(dirname "$0")/install_deps.sh"
+fi

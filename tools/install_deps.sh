@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Installs what the project builds and tests with, from Debian's packages (and PyPI for the
+# host tools). Safe to run again; uses sudo when not root.
+set -euo pipefail
+as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+
+DEBIAN_PACKAGES=(
+  build-essential pkg-config
+  libeigen3-dev liburdfdom-dev liburdfdom-tools libccd-dev
+  liblcm-dev liblcm-bin liblcm-java libglib2.0-dev
+  nlohmann-json3-dev libgtest-dev libbenchmark-dev
+  can-utils
+)
+echo "suture: installing Debian packages: ${DEBIAN_PACKAGES[*]}"
+export DEBIAN_FRONTEND=noninteractive
+as_root apt-get update -q
+as_root apt-get install -y -q --no-install-recommends "${DEBIAN_PACKAGES[@]}"
