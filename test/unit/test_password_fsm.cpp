@@ -1,0 +1,218 @@
+// The password state machine: sequences an operator would type, checked against Fig. 5's
+// behaviour, plus every row of the table reached and the docs equal to the printed table.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "core/fsm/password_fsm.h"
+
+using namespace suture;
+using S = FsmState;
+using E = FsmEvent;
+using A = FsmAction;
+
+namespace {
+
+PasswordFsm fsm_in(S state, const char* typed = "", bool stitch = false, bool fault = false) {
+  PasswordFsm f;
+  f.state = state;
+  std::snprintf(f.typed, sizeof f.typed, "%s", typed);
+  f.typed_length = static_cast<int>(std::string(typed).size());
+  f.has_stitch = stitch;
+  f.fault_active = fault;
+  return f;
+}
+
+void type(PasswordFsm& f, const char* closures) {
+  for (const char* c = closures; *c; ++c) fsm_step(f, *c == 'R' ? E::kGripperRight : E::kGripperLeft);
+}
+
+}  // namespace
+
+TEST(PasswordFsm, DefaultPasswordsArmTheirModes) {
+  PasswordFsm f;
+  type(f, "RL");
+  EXPECT_EQ(f.state, S::kSelectionArmed);
+  EXPECT_EQ(f.typed_length, 0);
+  PasswordFsm g;
+  type(g, "RR");
+  EXPECT_EQ(g.state, S::kInsertionArmed);
+  PasswordFsm h;
+  type(h, "LL");
+  EXPECT_EQ(h.state, S::kExtractionArmed);
+}
+
+TEST(PasswordFsm, CoagRunsTheArmedModeAndReleasingReturnsToTelemanipulation) {
+  PasswordFsm f;
+  type(f, "RL");
+  EXPECT_EQ(fsm_step(f, E::kCoagDown), A::kStartSelection);
+  EXPECT_EQ(f.state, S::kSelectionActive);
+  EXPECT_EQ(fsm_step(f, E::kStitchAccepted), A::kStoreStitch);
+  EXPECT_TRUE(f.has_stitch);
+  EXPECT_EQ(fsm_step(f, E::kCoagUp), A::kStopAndHold);
+  EXPECT_EQ(f.state, S::kTeleopIdle);
+  type(f, "RR");
+  EXPECT_EQ(fsm_step(f, E::kCoagDown), A::kStartInsertion);
+  EXPECT_EQ(fsm_step(f, E::kPhaseComplete), A::kNone);
+  EXPECT_EQ(f.state, S::kInsertionActive);
+  EXPECT_EQ(fsm_step(f, E::kCoagUp), A::kStopAndHold);
+  type(f, "LL");
+  EXPECT_EQ(fsm_step(f, E::kCoagDown), A::kStartExtraction);
+  EXPECT_EQ(fsm_step(f, E::kCoagUp), A::kStopAndHold);
+  EXPECT_EQ(f.state, S::kTeleopIdle);
+  EXPECT_EQ(fsm_step(f, E::kCoagDown), A::kStartTeleoperation);
+  EXPECT_EQ(f.state, S::kTeleopActive);
+}
+
+TEST(PasswordFsm, UnknownOrMistypedPasswordsAreRejectedAndCleared) {
+  PasswordFsm f;
+  EXPECT_EQ(fsm_step(f, E::kGripperLeft), A::kAppendClosure);  // "L" is a prefix of "LL"
+  EXPECT_EQ(fsm_step(f, E::kGripperRight), A::kRejectPassword);  // "LR" is nothing
+  EXPECT_EQ(f.state, S::kTeleopIdle);
+  EXPECT_EQ(f.typed_length, 0);
+  type(f, "RR");  // the buffer was cleared, so this is a clean insertion password
+  EXPECT_EQ(f.state, S::kInsertionArmed);
+}
+
+TEST(PasswordFsm, TimeoutClearsAPartialPassword) {
+  PasswordFsm f;
+  fsm_step(f, E::kGripperRight);
+  EXPECT_EQ(f.typed_length, 1);
+  EXPECT_EQ(fsm_step(f, E::kPasswordTimeout), A::kClearPassword);
+  EXPECT_EQ(f.typed_length, 0);
+  fsm_step(f, E::kGripperLeft);
+  fsm_step(f, E::kGripperLeft);
+  EXPECT_EQ(f.state, S::kExtractionArmed);  // not "RLL"
+}
+
+TEST(PasswordFsm, ClosuresWhileAModeRunsAreNotPasswords) {
+  for (S active : {S::kTeleopActive, S::kSelectionActive, S::kInsertionActive, S::kExtractionActive}) {
+    PasswordFsm f = fsm_in(active, "", true);
+    EXPECT_EQ(fsm_step(f, E::kGripperRight), A::kNone);
+    EXPECT_EQ(fsm_step(f, E::kGripperLeft), A::kNone);
+    EXPECT_EQ(f.state, active);
+    EXPECT_EQ(f.typed_length, 0);
+    EXPECT_EQ(f.last_row, -1);
+  }
+}
+
+TEST(PasswordFsm, InsertionWithoutAStitchIsRefused) {
+  PasswordFsm f;
+  type(f, "RR");
+  EXPECT_EQ(fsm_step(f, E::kCoagDown), A::kRefuseNoStitch);
+  EXPECT_EQ(f.state, S::kInsertionArmed);
+}
+
+TEST(PasswordFsm, ARejectedStitchStaysInSelection) {
+  PasswordFsm f = fsm_in(S::kSelectionActive);
+  EXPECT_EQ(fsm_step(f, E::kStitchRejected), A::kRetrySelection);
+  EXPECT_EQ(f.state, S::kSelectionActive);
+  EXPECT_FALSE(f.has_stitch);
+}
+
+TEST(PasswordFsm, AFaultInEveryStateEntersTheSafeStateAndResetNeedsItCleared) {
+  for (int s = 0; s < static_cast<int>(S::kFault); ++s) {
+    PasswordFsm f = fsm_in(static_cast<S>(s), "R", true);
+    EXPECT_EQ(fsm_step(f, E::kFault), A::kEnterSafeState) << fsm_state_name(static_cast<S>(s));
+    EXPECT_EQ(f.state, S::kFault);
+    EXPECT_EQ(f.typed_length, 0);
+    f.fault_active = true;
+    EXPECT_EQ(fsm_step(f, E::kReset), A::kNone);
+    EXPECT_EQ(fsm_step(f, E::kCoagDown), A::kNone);
+    EXPECT_EQ(fsm_step(f, E::kGripperRight), A::kNone);
+    EXPECT_EQ(f.state, S::kFault);
+    f.fault_active = false;
+    EXPECT_EQ(fsm_step(f, E::kReset), A::kLeaveSafeState);
+    EXPECT_EQ(f.state, S::kTeleopIdle);
+  }
+}
+
+TEST(PasswordFsm, ConfiguredPasswordsReplaceTheDefaults) {
+  PasswordFsm f;
+  std::snprintf(f.passwords.selection, sizeof f.passwords.selection, "LRL");
+  std::snprintf(f.passwords.insertion, sizeof f.passwords.insertion, "RRR");
+  std::snprintf(f.passwords.extraction, sizeof f.passwords.extraction, "LLR");
+  type(f, "RL");
+  EXPECT_EQ(f.state, S::kTeleopIdle);  // "RL" rejected at L
+  type(f, "LRL");
+  EXPECT_EQ(f.state, S::kSelectionArmed);
+  type(f, "LLR");  // re-arm from an armed state
+  EXPECT_EQ(f.state, S::kExtractionArmed);
+}
+
+TEST(PasswordFsm, PasswordSetsMustBePrefixFreeAndOfRAndL) {
+  char why[160];
+  PasswordSet ok;
+  EXPECT_TRUE(validate_passwords(ok, why, sizeof why));
+  PasswordSet prefix;
+  std::snprintf(prefix.insertion, sizeof prefix.insertion, "R");
+  EXPECT_FALSE(validate_passwords(prefix, why, sizeof why));
+  EXPECT_STREQ(why, "insertion password 'R' is a prefix of selection password 'RL'");
+  PasswordSet bad;
+  std::snprintf(bad.extraction, sizeof bad.extraction, "LX");
+  EXPECT_FALSE(validate_passwords(bad, why, sizeof why));
+  EXPECT_STREQ(why, "extraction password 'LX': character 2 is 'X', expected R or L");
+  PasswordSet same;
+  std::snprintf(same.extraction, sizeof same.extraction, "RR");
+  EXPECT_FALSE(validate_passwords(same, why, sizeof why));
+}
+
+// Every row can be taken: for each, some set-up (password set, typed prefix, stitch, fault flag)
+// makes fsm_step pick exactly that row, and the result is the row's next state and action.
+// Three password sets, so that each password ends once with R and once with L.
+TEST(PasswordFsm, EveryRowOfTheTableIsReachable) {
+  int count = 0;
+  const FsmTransition* table = fsm_table(&count);
+  const char* prefixes[] = {"", "R", "L"};
+  const char* sets[][3] = {{"RL", "RR", "LL"}, {"R", "LR", "LL"}, {"L", "RL", "RR"}};
+  for (int i = 0; i < count; ++i) {
+    bool reached = false;
+    for (const auto& set : sets) {
+    for (const char* prefix : prefixes) {
+      for (int stitch = 0; stitch < 2 && !reached; ++stitch) {
+        for (int fault = 0; fault < 2 && !reached; ++fault) {
+          PasswordFsm f = fsm_in(table[i].state, prefix, stitch, fault);
+          std::snprintf(f.passwords.selection, sizeof f.passwords.selection, "%s", set[0]);
+          std::snprintf(f.passwords.insertion, sizeof f.passwords.insertion, "%s", set[1]);
+          std::snprintf(f.passwords.extraction, sizeof f.passwords.extraction, "%s", set[2]);
+          const FsmAction action = fsm_step(f, table[i].event);
+          if (f.last_row != i) continue;
+          reached = true;
+          EXPECT_EQ(f.state, table[i].next) << "row " << i;
+          EXPECT_EQ(action, table[i].action) << "row " << i;
+        }
+      }
+    }
+    }
+    EXPECT_TRUE(reached) << "row " << i << " can never be taken";
+  }
+}
+
+TEST(PasswordFsm, EveryStateHasAnInstruction) {
+  for (int s = 0; s < static_cast<int>(S::kCount); ++s) {
+    EXPECT_GT(std::string(fsm_instruction(static_cast<S>(s))).size(), 10u);
+  }
+}
+
+TEST(PasswordFsm, DocsHoldThePrintedTable) {
+  char* buffer = nullptr;
+  size_t size = 0;
+  std::FILE* mem = open_memstream(&buffer, &size);
+  print_fsm_table_markdown(mem);
+  std::fclose(mem);
+  const std::string table(buffer, size);
+  std::free(buffer);
+  std::ifstream doc(SUTURE_SOURCE_DIR "/docs/state_machine.md");
+  std::stringstream text;
+  text << doc.rdbuf();
+  const std::string s = text.str();
+  const std::string begin = "<!-- table:begin -->\n", end = "<!-- table:end -->";
+  const size_t b = s.find(begin), e = s.find(end);
+  ASSERT_NE(b, std::string::npos);
+  ASSERT_NE(e, std::string::npos);
+  EXPECT_EQ(s.substr(b + begin.size(), e - b - begin.size()), table)
+      << "regenerate with: build/bin/suture fsm --table";
+}
