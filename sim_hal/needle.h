@@ -20,7 +20,9 @@
 //    (viscous + regularised Coulomb, per unit inserted length) and a lateral spring-damper
 //    pulling it back to the channel (per unit length): a needle that follows its own circle
 //    stays in its channel and feels almost no lateral force;
-//  - when the tip leaves the tissue again its exit point is recorded.
+//  - when the tip leaves the tissue again its exit point is recorded;
+//  - a part of the needle inside the tissue that is not connected to the tip through the
+//    channel (a second run of inside samples) is pushed straight out of the nearest face.
 //
 // Part of sim_hal; used by World (sim_hal/world.h). Nothing here allocates.
 #pragma once
@@ -84,7 +86,7 @@ struct NeedleState {
   int stitches_completed = 0;
   Vec3 entry_point_world = Vec3::Zero();   // valid when entered
   Vec3 exit_point_world = Vec3::Zero();    // valid when exited
-  double inserted_length_m = 0.0;  // arc length of the needle currently inside the tissue
+  double inserted_length_m = 0.0;  // arc length of the needle inside the tissue via the channel
   double indentation_m = 0.0;      // before puncture: how far the tip presses the surface in
   double peak_surface_force_n = 0.0;   // largest puncture resistance of this stitch
   int channel_point_count = 0;
@@ -96,7 +98,9 @@ struct NeedleState {
   Vec3 surface_force_world = Vec3::Zero();    // puncture resistance
   Vec3 cutting_force_world = Vec3::Zero();
   Vec3 friction_force_world = Vec3::Zero();
-  Vec3 lateral_force_world = Vec3::Zero();    // the tissue-compressing part
+  // The tissue-compressing part: the channel's lateral spring-damper, plus the push-out of any
+  // part of the needle inside the tissue that did not get there through the channel.
+  Vec3 lateral_force_world = Vec3::Zero();
   double max_lateral_deviation_m = 0.0;       // over the inserted samples, this step
   double peak_lateral_deviation_m = 0.0;      // since the stitch started
 };
@@ -130,6 +134,9 @@ class NeedleModel {
   void clear_channel();
   void append_channel_point(const Vec3& p);
   bool tip_ahead_of_channel(const Vec3& tip) const;
+  // Records the tip as the channel's new head once it has advanced a spacing along its own
+  // direction of travel beyond the current head.
+  void extend_channel(const Vec3& tip, const Vec3& tip_direction);
   // Closest-point deviation of p from the channel polyline, perpendicular to it; the two end
   // segments are extended so the tip (just ahead of the last point) is not counted as off.
   Vec3 deviation_from_channel(const Vec3& p, Vec3* channel_direction) const;

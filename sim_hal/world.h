@@ -68,14 +68,14 @@ struct GraspParams {
   double grasp_point_depth_m = 0.002;
   // Start-up: which PSM holds the needle (0 = PSM1, 1 = PSM2, -1 = nobody) and where. The
   // default grasp holds the arc at needle_grasp_angle_rad from the tip with the jaw pointing at
-  // the circle centre (tip z = -radial), the wire along tip x (tip x = the arc's forward
-  // tangent there) and the needle's y axis along tip y.
+  // the circle centre (tip z = -radial), the wire along tip x (tip x = the arc's tangent
+  // pointing towards the tail) and the needle's y axis along tip y.
   int initial_holder = 0;
-  double needle_grasp_angle_rad = 2.0;
-  // Needle frame in the world when nobody holds it at start-up (initial_holder = -1): lying
-  // flat on the surface, 20 mm off the marks along +y.
-  Pose free_needle_pose_world = Pose{
-      (Mat3() << 1, 0, 0, 0, 0, -1, 0, 1, 0).finished(), Vec3(0.0, 0.02, -0.1195)};
+  double needle_grasp_angle_rad = 2.4;
+  // Needle frame in the tissue frame when nobody holds it at start-up (initial_holder = -1):
+  // lying flat on the surface (circle normal = surface normal), 20 mm off the marks along +y.
+  Pose free_needle_pose_in_tissue = Pose{
+      (Mat3() << 1, 0, 0, 0, 0, -1, 0, 1, 0).finished(), Vec3(0.0, 0.02, 0.0005)};
 };
 
 struct WorldParams {
