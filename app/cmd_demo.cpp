@@ -1,51 +1,60 @@
-// `suture demo`: a short simulated run from a configuration, to see the pieces work together.
+// `suture demo`: the loop on the configured HAL (the simulated one by default) for a few
+// seconds: masters under gravity compensation, slaves holding, a scripted hand pushing the
+// right master, then the loop statistics.
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 
+#include "app/backends.h"
 #include "app/commands.h"
+#include "app/realtime.h"
 #include "core/config/config.h"
-#include "core/model/dynamics.h"
+#include "core/control/gravity_hold.h"
+#include "core/loop/control_loop.h"
 #include "core/model/kinematics.h"
 #include "core/robot/arm_set.h"
+#include "sim_hal/sim_backend.h"
 
 namespace suture::app {
 namespace {
 
 const char kUsage[] =
-    "usage: suture demo [--config FILE]\n"
-    "  Loads the configuration and the arms, then integrates each master for 1 s of simulated\n"
-    "  time twice: with gravity compensation (it should stay put) and without (it falls).\n";
+    "usage: suture demo [--config FILE] [--seconds S]\n"
+    "  Runs the control loop for S simulated seconds (default 3) on the configured HAL. On the\n"
+    "  simulated HAL a scripted hand pushes the right master with 2 N along +x between 0.5 s and\n"
+    "  1.5 s; the masters are gravity-compensated, so the handle drifts with the push and stops.\n";
 
-// Semi-implicit Euler at 1 kHz; returns how far the tip frame moved, m.
-double simulate_fall(const RobotModel& model, ModelWorkspace& ws, int tip, bool compensate) {
-  JointVector q = JointVector::Zero(model.dof), qd = JointVector::Zero(model.dof), tau, qdd, g;
-  forward_kinematics(model, ws, q);
-  const Vec3 start = frame_pose(model, ws, tip).p;
-  const double dt = 1e-3;
-  for (int k = 0; k < 1000; ++k) {
-    gravity_torques(model, ws, q, g);
-    tau = compensate ? g : JointVector::Zero(model.dof);
-    for (int i = 0; i < model.dof; ++i) tau[i] -= model.damping[i] * qd[i] + 0.05 * qd[i];
-    forward_dynamics(model, ws, q, qd, tau, qdd);
-    qd += dt * qdd;
-    q += dt * qd;
-    for (int i = 0; i < model.dof; ++i) {
-      if (q[i] < model.position_min[i]) q[i] = model.position_min[i], qd[i] = 0.0;
-      if (q[i] > model.position_max[i]) q[i] = model.position_max[i], qd[i] = 0.0;
-    }
-  }
-  forward_kinematics(model, ws, q);
-  return (frame_pose(model, ws, tip).p - start).norm();
+double wall_seconds() {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+Vec3 handle_position(ArmSet& arms, const hal_input_frame& in, int arm) {
+  JointVector q(arms.model[arm].dof);
+  for (int i = 0; i < q.size(); ++i) q[i] = in.arm[arm].position[i];
+  forward_kinematics(arms.model[arm], arms.workspace[arm], q);
+  return arms.base_in_world[arm] * frame_pose(arms.model[arm], arms.workspace[arm], arms.tip_frame[arm]).p;
 }
 
 }  // namespace
 
 int demo_command(int argc, char** argv) {
   const char* config_path = "config/default.json";
+  double seconds = 3.0;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--config") && i + 1 < argc) {
       config_path = argv[++i];
+    } else if (!std::strcmp(argv[i], "--seconds") && i + 1 < argc) {
+      char* end = nullptr;
+      seconds = std::strtod(argv[++i], &end);
+      if (*end || !(seconds > 0.0) || seconds > 3600.0) {
+        std::fprintf(stderr, "suture demo: --seconds: '%s' is not a duration in (0, 3600]\n", argv[i]);
+        return 2;
+      }
     } else if (!std::strcmp(argv[i], "--help")) {
       std::fputs(kUsage, stdout);
       return 0;
@@ -66,24 +75,55 @@ int demo_command(int argc, char** argv) {
     std::fprintf(stderr, "suture demo: %s\n", error.c_str());
     return 1;
   }
-  std::printf("configuration %s: backend %s, loop %.0f Hz\n", config_path, hal_backend_name(config.hal.backend),
-              config.loop.rate_hz);
-  for (int a = 0; a < kArmCount; ++a) {
-    if (!arms.present[a]) continue;
-    const RobotModel& m = arms.model[a];
-    double mass = 0.0;
-    for (int i = 0; i < m.dof; ++i) mass += m.body[i].mass;
-    std::printf("  %-4s %-12s %d joints, %.2f kg moving, tip frame %s\n", arm_name(a), m.name, m.dof, mass,
-                m.frame[arms.tip_frame[a]].name);
+  OpenedBackend backend;
+  if (!open_backend(config, &backend, &error)) {
+    std::fprintf(stderr, "suture demo: %s\n", error.c_str());
+    return 1;
   }
-  for (int a = 0; a < kArmCount; ++a) {
-    if (!arms.present[a] || !arm_is_master(a)) continue;
-    const double held = simulate_fall(arms.model[a], arms.workspace[a], arms.tip_frame[a], true);
-    const double fell = simulate_fall(arms.model[a], arms.workspace[a], arms.tip_frame[a], false);
-    std::printf("  %s over 1 s: handle moved %.3f mm with gravity compensation, %.1f mm without\n", arm_name(a),
-                held * 1e3, fell * 1e3);
+  auto* sim = config.hal.backend == HalBackend::kSim ? static_cast<sim::SimBackend*>(backend.typed) : nullptr;
+  if (sim) {
+    sim->scripted_operator().apply_hand_wrench(sim::Hand::kRight, Vec3(2.0, 0.0, 0.0), Vec3::Zero(), 500000000);
+    sim->scripted_operator().apply_hand_wrench(sim::Hand::kRight, Vec3::Zero(), Vec3::Zero(), 1500000000);
   }
-  return 0;
+
+  static GravityHoldController controller;
+  controller.arms = &arms;
+  LoopSettings settings;
+  settings.rate_hz = config.loop.rate_hz;
+  settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  LoopCallbacks callbacks;
+  callbacks.context = &controller;
+  callbacks.controller = gravity_hold_tick;
+  static ControlLoop loop;
+  enter_realtime(config.loop.realtime, stderr);
+  if (!loop.start(backend.handle, settings, callbacks)) {
+    std::fprintf(stderr, "suture demo: the loop refused rate %.1f Hz\n", settings.rate_hz);
+    close_backend(backend);
+    return 1;
+  }
+  const uint64_t ticks = static_cast<uint64_t>(std::llround(seconds * settings.rate_hz));
+  std::printf("suture demo: %s backend, %.0f Hz, %.1f s (%llu ticks)\n", hal_backend_name(config.hal.backend),
+              settings.rate_hz, seconds, static_cast<unsigned long long>(ticks));
+  loop.step();
+  const Vec3 start = handle_position(arms, loop.last_input(), 0);
+  const double wall_start = wall_seconds();
+  for (int second = 0; second * settings.rate_hz < ticks; ++second) {
+    const uint64_t chunk = std::min<uint64_t>(static_cast<uint64_t>(settings.rate_hz), ticks - second * settings.rate_hz);
+    loop.run(chunk);
+    const Vec3 p = handle_position(arms, loop.last_input(), 0);
+    std::printf("  t = %4.1f s  MTMR handle moved %6.1f mm  faults 0x%x\n", (second * settings.rate_hz + chunk) / settings.rate_hz,
+                (p - start).norm() * 1e3, loop.faults());
+  }
+  const double wall = wall_seconds() - wall_start;
+  const LoopStatistics& s = loop.statistics();
+  std::printf("loop: %llu ticks, %llu overruns, worst lateness %.3f ms, worst tick %.1f us, %.0fx real time\n",
+              static_cast<unsigned long long>(s.ticks), static_cast<unsigned long long>(s.overruns),
+              s.worst_lateness_ns * 1e-6, s.worst_tick_ns * 1e-3, seconds / wall);
+  hal_fault_report report{};
+  backend.handle.methods->faults(backend.handle.backend, &report);
+  if (report.latched) std::printf("HAL faults latched: 0x%x (%s)\n", report.latched, report.last_message);
+  close_backend(backend);
+  return loop.faults() == 0 ? 0 : 1;
 }
 
 }  // namespace suture::app

@@ -18,8 +18,10 @@
 //   POSITION  the joint servo to the commanded position (velocity field = velocity feed-forward).
 //   VELOCITY  the joint servo to a reference that integrates the commanded velocity, starting
 //             from the position at the moment VELOCITY began.
-// Servo: tau = Kp e + Kd ed + Ki int(e) [+ g(q) when gravity_feedforward], saturated at the
-// URDF effort limit (a saturated joint is integrated explicitly at the limit).
+// Servo: tau = Kp e + Kd ed + Ki int(e) [+ g(q_c) when gravity_feedforward], saturated at the
+// URDF effort limit (a saturated joint is integrated explicitly at the limit). q_c is the
+// position when the latest command arrived: the feed-forward is refreshed once per command, as
+// a controller computing it at the control rate would (and on entering a servo mode).
 //
 // A prescribed axis (the MTM gripper) is not dynamic: it follows its target as a first-order lag
 // and enters the other joints' equation only through its (known) acceleration.
@@ -66,8 +68,10 @@ struct ArmSimParams {
   double brake_stiffness_prismatic = 1.0e5;    // N/m
   double limit_stiffness_revolute = 100.0;     // N m/rad, per rad beyond the URDF limit
   double limit_stiffness_prismatic = 1.0e4;    // N/m
-  // Coulomb friction is F tanh(qd / width): the width is the velocity of the smooth transition.
-  double coulomb_width_revolute = 0.01;   // rad/s
+  // Joint friction: viscous b qd plus Coulomb F tanh(qd / width), b and F from the URDF's
+  // <dynamics damping friction> times friction_scale (0: a frictionless arm, for tests).
+  double friction_scale = 1.0;
+  double coulomb_width_revolute = 0.01;   // rad/s, the width of the smooth Coulomb transition
   double coulomb_width_prismatic = 0.001; // m/s
   int prescribed_axis = -1;                 // -1: none
   double prescribed_time_constant_s = 0.05;
@@ -129,6 +133,7 @@ class ArmSim {
   void update_mode();
   void servo_terms(int joint, double reference, double reference_velocity, JointTerms& terms) const;
   bool uses_gravity_feedforward() const;
+  bool servo_mode() const;
 
   RobotModel model_;
   ModelWorkspace ws_;
@@ -150,8 +155,9 @@ class ArmSim {
   bool prepared_ = false;
   JointMatrix mass_;
   JointVector bias_;            // C(q, qd) qd + g(q)
-  JointVector gravity_;         // g(q), when a servo needs it
-  Jacobian tip_jacobian_base_;  // kWorld Jacobian of the tip frame, base axes
+  JointVector gravity_;         // the servo's g(q) feed-forward, from the latest command
+  bool gravity_stale_ = true;
+  Jacobian tip_jacobian_world_;  // Jacobian of the tip frame origin, world axes
   Pose tip_pose_world_;
   Vec6 tip_twist_world_ = Vec6::Zero();
 };

@@ -27,6 +27,7 @@ ConsoleEvents detect_console_events(ConsoleEventDetector& d, const ConsoleSample
     d.started = true;
     d.coag = s.coag;
     d.camera = s.camera;
+    d.reset = s.reset;
     d.right_closed = s.gripper_right < d.settings.gripper_closed_rad;
     d.left_closed = s.gripper_left < d.settings.gripper_closed_rad;
     d.last_closure_ns = s.time_ns;
@@ -36,6 +37,8 @@ ConsoleEvents detect_console_events(ConsoleEventDetector& d, const ConsoleSample
   d.coag = s.coag;
   out.camera_pressed = s.camera && !d.camera;
   d.camera = s.camera;
+  if (s.reset && !d.reset) push(out, FsmEvent::kReset);
+  d.reset = s.reset;
   if (closes(d.right_closed, s.gripper_right, d.settings)) {
     push(out, FsmEvent::kGripperRight);
     d.last_closure_ns = s.time_ns;

@@ -19,6 +19,7 @@ struct ConsoleSample {
   int64_t time_ns = 0;
   bool coag = false;
   bool camera = false;
+  bool reset = false;           // the reset pedal (bicoag): a press leaves the fault state
   double gripper_right = 1.0;   // rad
   double gripper_left = 1.0;
 };
@@ -36,6 +37,7 @@ struct ConsoleEventDetector {
   bool started = false;
   bool coag = false;
   bool camera = false;
+  bool reset = false;
   bool right_closed = false;
   bool left_closed = false;
   int64_t last_closure_ns = 0;

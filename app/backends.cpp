@@ -1,0 +1,58 @@
+#include "app/backends.h"
+
+#include "sim_hal/sim_backend.h"
+
+namespace suture::app {
+namespace {
+
+struct BackendEntry {
+  HalBackend id;
+  const hal_methods* methods;  // null: not built into this program yet
+};
+
+const BackendEntry kBackends[] = {
+    {HalBackend::kSim, &sim_hal_methods},
+    {HalBackend::kSocketCan, nullptr},
+    {HalBackend::kFpga, nullptr},
+};
+
+}  // namespace
+
+bool open_backend(const Config& config, OpenedBackend* out, std::string* error) {
+  for (const BackendEntry& entry : kBackends) {
+    if (entry.id != config.hal.backend) continue;
+    if (!entry.methods) {
+      *error = std::string(config.source_file) + ": /hal/backend: backend '" + hal_backend_name(entry.id) +
+               "' is not available in this build";
+      return false;
+    }
+    if (entry.methods->version != HAL_INTERFACE_VERSION) {
+      *error = std::string("backend '") + entry.methods->name + "' implements HAL interface version " +
+               std::to_string(entry.methods->version) + ", this program needs " +
+               std::to_string(HAL_INTERFACE_VERSION);
+      return false;
+    }
+    hal_error hal_err{};
+    hal_backend* backend = nullptr;
+    if (entry.id == HalBackend::kSim) {
+      static sim::SimBackendConfig sim_config;
+      sim_config = sim::sim_backend_config_from(config);
+      if (entry.methods->open(&sim_config, &backend, &hal_err) != 0) {
+        *error = std::string("sim backend: ") + hal_err.message;
+        return false;
+      }
+      out->typed = sim::sim_backend(backend);
+    }
+    out->handle = hal_handle{entry.methods, backend};
+    return true;
+  }
+  *error = "unknown HAL backend";
+  return false;
+}
+
+void close_backend(OpenedBackend& backend) {
+  if (backend.handle.methods && backend.handle.backend) backend.handle.methods->close(backend.handle.backend);
+  backend = OpenedBackend{};
+}
+
+}  // namespace suture::app

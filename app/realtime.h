@@ -1,0 +1,20 @@
+// Real-time set-up of the loop thread: SCHED_FIFO, locked and prefaulted memory, CPU affinity.
+// Start-up only. When something is not permitted (no CAP_SYS_NICE, RLIMIT_MEMLOCK, a CPU that
+// does not exist) it prints one warning line saying what and why, and the loop still runs.
+#pragma once
+
+#include <cstdio>
+
+#include "core/config/config.h"
+
+namespace suture::app {
+
+struct RealtimeReport {
+  bool fifo = false;
+  bool memory_locked = false;
+  bool pinned = false;
+};
+
+RealtimeReport enter_realtime(const RealtimeConfig& config, std::FILE* warnings);
+
+}  // namespace suture::app

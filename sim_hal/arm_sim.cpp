@@ -1,0 +1,368 @@
+#include "sim_hal/arm_sim.h"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+
+#include "core/model/dynamics.h"
+#include "core/model/kinematics.h"
+
+namespace suture::sim {
+namespace {
+
+double clamp_abs(double value, double limit) {
+  if (!(limit > 0.0)) return value;  // a URDF effort of 0 means "no limit given"
+  return value > limit ? limit : (value < -limit ? -limit : value);
+}
+
+// Damping that makes a spring of stiffness k on a joint of inertia m critically damped.
+double critical_damping(double k, double m) { return 2.0 * std::sqrt(k * (m > 0.0 ? m : 0.0)); }
+
+}  // namespace
+
+ArmSimParams default_mtm_params() {
+  ArmSimParams p;
+  // The URDF inertias stand for link plus reflected motor inertia (the MTM is built to be light
+  // and backdrivable), so no armature: the free arm then follows forward_dynamics exactly.
+  // HOLD servo: about 15-30 rad/s on the proximal joints, near critical damping with the URDF
+  // inertias at the home pose; the wrist gains scale with its far smaller inertia.
+  const double kp[] = {40.0, 60.0, 40.0, 2.0, 1.0, 1.0, 0.05, 0.0};
+  const double kd[] = {3.0, 5.0, 3.0, 0.04, 0.03, 0.02, 0.001, 0.0};
+  for (int i = 0; i < kMaxJoints; ++i) {
+    p.servo_kp[i] = kp[i];
+    p.servo_kd[i] = kd[i];
+  }
+  p.gravity_feedforward = true;
+  p.prescribed_axis = HAL_MTM_GRIPPER_AXIS;
+  p.prescribed_time_constant_s = 0.05;
+  return p;
+}
+
+ArmSimParams default_psm_params() {
+  ArmSimParams p;
+  // Joint PID gains of the reference stack (P/D; no integral): yaw 120/6, pitch 120/5,
+  // insertion 6000/200, tool wrist and jaw 6/0.09.
+  const double kp[] = {120.0, 120.0, 6000.0, 6.0, 6.0, 6.0, 6.0, 0.0};
+  const double kd[] = {6.0, 5.0, 200.0, 0.09, 0.09, 0.09, 0.09, 0.0};
+  // Reflected motor inertia: plausible values, not identified. They matter most on the tool
+  // axes, whose URDF links weigh a few grams: without them the wrist would answer in microseconds.
+  const double armature[] = {0.01, 0.01, 0.1, 5e-5, 5e-5, 5e-5, 5e-5, 0.0};
+  for (int i = 0; i < kMaxJoints; ++i) {
+    p.servo_kp[i] = kp[i];
+    p.servo_kd[i] = kd[i];
+    p.armature[i] = armature[i];
+  }
+  // The PSM's first three axes have brakes; the tool axes are free when the amplifiers are off.
+  p.brake[0] = p.brake[1] = p.brake[2] = true;
+  // The real PSM is balanced mechanically; the servo's gravity feed-forward plays that part
+  // here while keeping the measured effort consistent with the arm's own model.
+  p.gravity_feedforward = true;
+  p.initial_position[2] = 0.10;  // instrument 10 cm in: the tip 8.4 cm beyond the RCM
+  return p;
+}
+
+// The per-joint forces of one step that are local to the joint (everything but the rigid-body
+// terms and the tip load), each with the gains the implicit integration needs:
+//   force(q + dq, qd + dqd) ~= force - stiffness dq - damping dqd.
+struct ArmSim::JointTerms {
+  double force[kMaxJoints] = {};      // friction, limits, brakes
+  double stiffness[kMaxJoints] = {};
+  double damping[kMaxJoints] = {};
+  double actuator[kMaxJoints] = {};   // servo or commanded effort (the measured effort)
+  double actuator_stiffness[kMaxJoints] = {};
+  double actuator_damping[kMaxJoints] = {};
+};
+
+bool ArmSim::init(const RobotModel& model, const Pose& base_in_world, const Vec3& gravity_world,
+                  int tip_frame, const ArmSimParams& params, std::string* error) {
+  if (tip_frame < 0 || tip_frame >= model.frame_count) {
+    if (error) *error = std::string(model.name) + ": tip frame index out of range";
+    return false;
+  }
+  if (params.prescribed_axis >= model.dof) {
+    if (error) *error = std::string(model.name) + ": prescribed axis " + std::to_string(params.prescribed_axis) +
+                        " beyond the model's " + std::to_string(model.dof) + " joints";
+    return false;
+  }
+  model_ = model;
+  model_.gravity_base = base_in_world.R.transpose() * gravity_world;
+  base_in_world_ = base_in_world;
+  tip_frame_ = tip_frame;
+  params_ = params;
+  command_ = hal_arm_output{};
+  forced_disabled_ = false;
+  tip_load_ = TipLoad{};
+  const int n = model_.dof;
+  JointVector q(n);
+  for (int i = 0; i < n; ++i) q[i] = params.initial_position[i];
+  prescribed_target_ = params.prescribed_axis >= 0 ? q[params.prescribed_axis] : 0.0;
+  actuator_effort_.setZero(n);
+  set_state(q, JointVector::Zero(n));
+  return true;
+}
+
+void ArmSim::set_state(const JointVector& q, const JointVector& qd) {
+  q_ = q;
+  qd_ = qd;
+  // Placing the arm re-engages whatever holds it where it now is.
+  active_mode_ = HAL_MODE_DISABLED;
+  anchor_ = q_;
+  servo_integral_.setZero(model_.dof);
+  gravity_stale_ = true;
+  prepared_ = false;
+  update_mode();
+}
+
+void ArmSim::command(const hal_arm_output& out) {
+  // Only a change of the effective mode invalidates prepare()'s terms (gravity feed-forward).
+  const bool mode_may_change = out.mode != command_.mode || out.amplifier_enable != command_.amplifier_enable;
+  command_ = out;
+  gravity_stale_ = true;
+  if (mode_may_change) prepared_ = false;
+}
+
+void ArmSim::set_forced_disabled(bool disabled) {
+  if (disabled != forced_disabled_) prepared_ = false;
+  forced_disabled_ = disabled;
+}
+
+void ArmSim::set_tip_load(const TipLoad& load) { tip_load_ = load; }
+
+void ArmSim::set_prescribed_target(double target) { prescribed_target_ = target; }
+
+void ArmSim::update_mode() {
+  hal_command_mode wanted = command_.mode;
+  if (forced_disabled_ || !command_.amplifier_enable) wanted = HAL_MODE_DISABLED;
+  switch (wanted) {
+    case HAL_MODE_DISABLED:
+    case HAL_MODE_HOLD:
+    case HAL_MODE_EFFORT:
+    case HAL_MODE_POSITION:
+    case HAL_MODE_VELOCITY:
+      break;
+    default:
+      wanted = HAL_MODE_DISABLED;  // an unknown mode is the safe state
+  }
+  if (wanted == active_mode_) return;
+  // Entering a mode captures where the arm is: the HOLD set point, the brake anchors, the start
+  // of the integrated VELOCITY reference.
+  anchor_ = q_;
+  servo_integral_.setZero(model_.dof);
+  gravity_stale_ = true;
+  active_mode_ = wanted;
+}
+
+bool ArmSim::servo_mode() const {
+  return active_mode_ == HAL_MODE_HOLD || active_mode_ == HAL_MODE_POSITION || active_mode_ == HAL_MODE_VELOCITY;
+}
+
+bool ArmSim::uses_gravity_feedforward() const { return params_.gravity_feedforward && servo_mode(); }
+
+void ArmSim::prepare() {
+  if (prepared_) return;
+  update_mode();
+  const int n = model_.dof;
+  mass_matrix(model_, ws_, q_, mass_);
+  // Last, so that ws_ holds the kinematics of q_ for the Jacobian and body_pose_world().
+  inverse_dynamics(model_, ws_, q_, qd_, JointVector::Zero(n), bias_);
+  Jacobian J;
+  frame_jacobian(model_, ws_, tip_frame_, JacobianFrame::kWorld, J);
+  // The base does not move, so rotating the base-axes Jacobian gives the world twist.
+  tip_jacobian_world_.resize(6, n);
+  tip_jacobian_world_.topRows<3>() = base_in_world_.R * J.topRows<3>();
+  tip_jacobian_world_.bottomRows<3>() = base_in_world_.R * J.bottomRows<3>();
+  tip_pose_world_ = base_in_world_ * frame_pose(model_, ws_, tip_frame_);
+  tip_twist_world_ = tip_jacobian_world_ * qd_;
+  prepared_ = true;
+}
+
+void ArmSim::servo_terms(int i, double reference, double reference_velocity, JointTerms& terms) const {
+  const double kp = params_.servo_kp[i];
+  const double kd = params_.servo_kd[i];
+  const double tau = kp * (reference - q_[i]) + kd * (reference_velocity - qd_[i]) +
+                     params_.servo_ki[i] * servo_integral_[i] + gravity_[i];
+  const double limit = model_.effort_max[i];
+  if (!(limit > 0.0) || std::fabs(tau) <= limit) {
+    terms.actuator[i] = tau;
+    terms.actuator_stiffness[i] = kp;
+    terms.actuator_damping[i] = kd;
+  } else {
+    terms.actuator[i] = clamp_abs(tau, limit);  // saturated: constant over the step
+  }
+}
+
+void ArmSim::step(double dt) {
+  prepare();
+  const int n = model_.dof;
+  // The servo's gravity feed-forward is what the controller side computes once per command,
+  // from the position at that moment (and on entering a servo mode); it then holds over the
+  // control period like the set point does. gravity_torques reruns the kinematics of the same
+  // q_, so ws_ stays valid.
+  if (gravity_stale_) {
+    if (uses_gravity_feedforward()) gravity_torques(model_, ws_, q_, gravity_);
+    else gravity_.setZero(n);
+    gravity_stale_ = false;
+  }
+  const int prescribed = params_.prescribed_axis;
+  JointTerms terms;
+
+  // The prescribed axis moves first: its motion over the step is then known to the others.
+  double prescribed_dq = 0.0, prescribed_dqd = 0.0, prescribed_qdd = 0.0, prescribed_q_next = 0.0;
+  if (prescribed >= 0) {
+    const double lo = model_.position_min[prescribed], hi = model_.position_max[prescribed];
+    double target = prescribed_target_;
+    if (lo < hi) target = target < lo ? lo : (target > hi ? hi : target);
+    const double decay = std::exp(-dt / params_.prescribed_time_constant_s);
+    prescribed_q_next = target + (q_[prescribed] - target) * decay;
+    const double qd_next = (prescribed_q_next - q_[prescribed]) / dt;
+    prescribed_dq = prescribed_q_next - q_[prescribed];
+    prescribed_dqd = qd_next - qd_[prescribed];
+    prescribed_qdd = prescribed_dqd / dt;
+  }
+
+  for (int i = 0; i < n; ++i) {
+    if (i == prescribed) continue;
+    const bool prismatic = model_.type[i] == JointType::kPrismatic;
+    const double inertia = mass_(i, i) + params_.armature[i];
+
+    switch (active_mode_) {
+      case HAL_MODE_DISABLED:
+        if (params_.brake[i]) {
+          const double k = prismatic ? params_.brake_stiffness_prismatic : params_.brake_stiffness_revolute;
+          const double d = critical_damping(k, inertia);
+          terms.force[i] += k * (anchor_[i] - q_[i]) - d * qd_[i];
+          terms.stiffness[i] += k;
+          terms.damping[i] += d;
+        }
+        break;
+      case HAL_MODE_EFFORT:
+        terms.actuator[i] = clamp_abs(command_.effort[i], model_.effort_max[i]);
+        break;
+      case HAL_MODE_HOLD:
+        servo_terms(i, anchor_[i], 0.0, terms);
+        break;
+      case HAL_MODE_POSITION:
+        servo_terms(i, command_.position[i], command_.velocity[i], terms);
+        break;
+      case HAL_MODE_VELOCITY:
+        anchor_[i] += command_.velocity[i] * dt;
+        servo_terms(i, anchor_[i], command_.velocity[i], terms);
+        break;
+    }
+    if (servo_mode() && params_.servo_ki[i] != 0.0) {
+      const double reference = active_mode_ == HAL_MODE_POSITION ? command_.position[i] : anchor_[i];
+      const double bound = params_.servo_integral_limit[i];
+      double integral = servo_integral_[i] + (reference - q_[i]) * dt;
+      if (bound > 0.0) integral = integral > bound ? bound : (integral < -bound ? -bound : integral);
+      servo_integral_[i] = integral;
+    }
+
+    // Viscous plus smoothed Coulomb friction; the tanh slope is what makes it stiff.
+    const double width = prismatic ? params_.coulomb_width_prismatic : params_.coulomb_width_revolute;
+    const double viscous = params_.friction_scale * model_.damping[i];
+    const double coulomb = params_.friction_scale * model_.friction[i];
+    const double th = std::tanh(qd_[i] / width);
+    terms.force[i] -= viscous * qd_[i] + coulomb * th;
+    terms.damping[i] += viscous + coulomb * (1.0 - th * th) / width;
+
+    // Joint limits: a stiff one-sided spring, critically damped while moving further in.
+    const double k_limit = prismatic ? params_.limit_stiffness_prismatic : params_.limit_stiffness_revolute;
+    const double below = model_.position_min[i] - q_[i];
+    const double above = q_[i] - model_.position_max[i];
+    if (model_.position_min[i] < model_.position_max[i] && (below > 0.0 || above > 0.0)) {
+      const double d_limit = critical_damping(k_limit, inertia);
+      terms.force[i] += below > 0.0 ? k_limit * below : -k_limit * above;
+      terms.stiffness[i] += k_limit;
+      if ((below > 0.0 && qd_[i] < 0.0) || (above > 0.0 && qd_[i] > 0.0)) {
+        terms.force[i] -= d_limit * qd_[i];
+        terms.damping[i] += d_limit;
+      }
+    }
+  }
+
+  // Tip load in joint space: J^T w, and its gains J^T K J, J^T D J.
+  const Jacobian& Jw = tip_jacobian_world_;
+  Vec6 wrench;
+  wrench << tip_load_.wrench.force, tip_load_.wrench.torque;
+  const JointVector load_effort = Jw.transpose() * wrench;
+  const bool load_has_gains = !tip_load_.stiffness.isZero(0.0) || !tip_load_.damping.isZero(0.0);
+  JointMatrix load_stiffness, load_damping;
+  if (load_has_gains) {
+    load_stiffness = Jw.transpose() * tip_load_.stiffness * Jw;
+    load_damping = Jw.transpose() * tip_load_.damping * Jw;
+  } else {
+    load_stiffness.setZero(n, n);
+    load_damping.setZero(n, n);
+  }
+
+  // The dynamic joints, compacted (all but the prescribed axis).
+  int index[kMaxJoints];
+  int m = 0;
+  for (int i = 0; i < n; ++i) {
+    if (i != prescribed) index[m++] = i;
+  }
+
+  // Solves (M + armature + dt D + dt^2 K) qdd = rhs for the dynamic joints. A joint whose
+  // implicit servo effort would end beyond its limit is re-solved once, saturated explicitly.
+  JointVector qdd = JointVector::Zero(n);
+  bool implicit_actuator[kMaxJoints];
+  for (int i = 0; i < n; ++i) implicit_actuator[i] = terms.actuator_stiffness[i] != 0.0 || terms.actuator_damping[i] != 0.0;
+  JointVector actuator_next(n);
+  for (int pass = 0; pass < 2; ++pass) {
+    JointMatrix A(m, m);
+    JointVector rhs(m);
+    for (int a = 0; a < m; ++a) {
+      const int i = index[a];
+      const double k_act = implicit_actuator[i] ? terms.actuator_stiffness[i] : 0.0;
+      const double d_act = implicit_actuator[i] ? terms.actuator_damping[i] : 0.0;
+      const double k = terms.stiffness[i] + k_act;
+      const double d = terms.damping[i] + d_act;
+      for (int b = 0; b < m; ++b) {
+        const int j = index[b];
+        A(a, b) = mass_(i, j) + dt * load_damping(i, j) + dt * dt * load_stiffness(i, j);
+      }
+      A(a, a) += params_.armature[i] + dt * d + dt * dt * k;
+      double r = terms.actuator[i] + terms.force[i] + load_effort[i] - bias_[i] - dt * k * qd_[i];
+      for (int b = 0; b < m; ++b) r -= dt * load_stiffness(i, index[b]) * qd_[index[b]];
+      if (prescribed >= 0) {
+        r -= mass_(i, prescribed) * prescribed_qdd + load_stiffness(i, prescribed) * prescribed_dq +
+             load_damping(i, prescribed) * prescribed_dqd;
+      }
+      rhs[a] = r;
+    }
+    const Eigen::LLT<JointMatrix> llt(A);
+    const JointVector solution = llt.solve(rhs);
+    for (int a = 0; a < m; ++a) qdd[index[a]] = solution[a];
+
+    bool resolve = false;
+    for (int a = 0; a < m; ++a) {
+      const int i = index[a];
+      double tau = terms.actuator[i];
+      if (implicit_actuator[i]) {
+        tau -= terms.actuator_stiffness[i] * (dt * qd_[i] + dt * dt * qdd[i]) + terms.actuator_damping[i] * dt * qdd[i];
+        const double limit = model_.effort_max[i];
+        if (pass == 0 && limit > 0.0 && std::fabs(tau) > limit * (1.0 + 1e-9)) {
+          terms.actuator[i] = clamp_abs(tau, limit);
+          implicit_actuator[i] = false;
+          resolve = true;
+        }
+      }
+      actuator_next[i] = tau;
+    }
+    if (!resolve) break;
+  }
+
+  for (int a = 0; a < m; ++a) {
+    const int i = index[a];
+    qd_[i] += dt * qdd[i];
+    q_[i] += dt * qd_[i];
+    actuator_effort_[i] = actuator_next[i];
+  }
+  if (prescribed >= 0) {
+    qd_[prescribed] = (prescribed_q_next - q_[prescribed]) / dt;
+    q_[prescribed] = prescribed_q_next;
+    actuator_effort_[prescribed] = 0.0;  // not driven
+  }
+  prepared_ = false;
+}
+
+}  // namespace suture::sim
