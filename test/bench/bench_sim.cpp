@@ -1,0 +1,161 @@
+// Simulation benchmark: the cost of one control period of the simulated HAL ("sim") with the four
+// arms of config/default.json at its rate and sub-steps, as the loop pays it: read + write +
+// sleep_until (which runs the sub-steps). Two set-ups: the arms alone, and the arms with the
+// world (tissue contact, needle, trocar sensor). The controller side is trivial and outside the
+// timing: the MTMs get their gravity torques, the PSMs a slowly moving position set point.
+//
+//   bench_sim [--out-dir DIR] [--batches N]
+//
+// Figures: the median over batches (each batch = 200 periods) of the wall time per period, and
+// the resulting speed as a multiple of real time, against the project's goal of 200x real time
+// (ratio = speed / 200; above 1 meets the goal). Also the cost of one sub-step of one arm, and
+// the speed with a single sub-step per period (the implicit integrator is stable there too).
+// Writes DIR/sim.json. Exit status 1 if a timed period allocates.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "core/config/config.h"
+#include "core/model/dynamics.h"
+#include "core/robot/arm_set.h"
+#include "sim_hal/sim_backend.h"
+#include "test/bench/bench_report.h"
+#include "test/support/alloc_counter.h"
+
+using namespace suture;
+
+namespace {
+
+constexpr int kPeriodsPerBatch = 200;
+constexpr double kGoalSpeed = 200.0;  // x real time: the project's goal for the simulated loop
+
+struct Result {
+  double period_ns = NAN;  // median wall time of one simulated period
+  uint64_t allocations = 0;
+};
+
+Result time_periods(const Config& config, const ArmSet& arms, bool with_world, int substeps, int batches) {
+  Result result;
+  static sim::SimBackendConfig sim_config;
+  sim_config = sim::sim_backend_config_from(config);
+  sim_config.with_world = with_world;
+  sim_config.substeps = substeps;
+  hal_backend* backend = nullptr;
+  hal_error error{};
+  if (sim_hal_methods.open(&sim_config, &backend, &error) != 0) {
+    std::fprintf(stderr, "bench_sim: %s\n", error.message);
+    std::exit(1);
+  }
+  sim::SimBackend* sim = sim::sim_backend(backend);
+  const int64_t period = sim->period_ns();
+
+  // The commands: MTMs float (effort = g at the start pose), PSMs follow a slow sine on insertion.
+  hal_output_frame out;
+  std::memset(&out, 0, sizeof out);
+  static ModelWorkspace ws;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    if (!arms.present[a]) continue;
+    hal_arm_output& cmd = out.arm[a];
+    cmd.amplifier_enable = 1;
+    const JointVector& q = sim->arm(a).position();
+    if (arm_is_master(a)) {
+      JointVector g;
+      gravity_torques(arms.model[a], ws, q, g);
+      cmd.mode = HAL_MODE_EFFORT;
+      for (int i = 0; i < q.size(); ++i) cmd.effort[i] = g[i];
+    } else {
+      cmd.mode = HAL_MODE_POSITION;
+      for (int i = 0; i < q.size(); ++i) cmd.position[i] = q[i];
+    }
+  }
+  const double insertion0 = out.arm[HAL_ARM_PSM1].position[2];
+
+  hal_input_frame in;
+  std::vector<double> per_period;
+  per_period.reserve(batches);
+  long tick = 0;
+  auto run_batch = [&]() {
+    for (int k = 0; k < kPeriodsPerBatch; ++k, ++tick) {
+      sim_hal_methods.read(backend, &in);
+      const double insertion = insertion0 + 0.01 * std::sin(2.0 * M_PI * 0.5 * tick * 1e-3);
+      out.arm[HAL_ARM_PSM1].position[2] = insertion;
+      out.arm[HAL_ARM_PSM2].position[2] = insertion;
+      out.sequence = in.sequence;
+      sim_hal_methods.write(backend, &out);
+      sim_hal_methods.sleep_until(backend, sim_hal_methods.now_ns(backend) + period);
+    }
+  };
+  run_batch();  // warm up
+  {
+    const test_support::AllocationScope scope;
+    for (int b = 0; b < batches; ++b) {
+      const double t0 = bench::now_ns();
+      run_batch();
+      per_period.push_back((bench::now_ns() - t0) / kPeriodsPerBatch);
+    }
+    result.allocations = scope.allocations();
+  }
+  sim_hal_methods.close(backend);
+  result.period_ns = bench::median(per_period);
+  return result;
+}
+
+int batches_from_args(int argc, char** argv) {
+  for (int i = 1; i + 1 < argc; ++i) {
+    if (std::string(argv[i]) == "--batches") return std::max(1, std::atoi(argv[i + 1]));
+  }
+  return 40;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string out_dir = bench::out_dir_from_args(argc, argv);
+  const int batches = batches_from_args(argc, argv);
+  static Config config;
+  ConfigErrors errors;
+  if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
+    errors.print(stderr);
+    return 1;
+  }
+  static ArmSet arms;
+  std::string error;
+  if (!load_arm_set(config, &arms, &error)) {
+    std::fprintf(stderr, "bench_sim: %s\n", error.c_str());
+    return 1;
+  }
+  int arm_count = 0;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) arm_count += arms.present[a] ? 1 : 0;
+
+  const Result bare = time_periods(config, arms, false, config.sim.substeps, batches);
+  const Result world = time_periods(config, arms, true, config.sim.substeps, batches);
+  const Result single = time_periods(config, arms, false, 1, batches);
+  const double period_ns = 1e9 / config.loop.rate_hz;
+  const double substeps = config.sim.substeps;
+
+  std::vector<bench::Figure> figures;
+  figures.push_back({"sim.period", "ns", bare.period_ns, "real time", period_ns, bare.period_ns / period_ns});
+  figures.push_back({"sim.speed", "x realtime", period_ns / bare.period_ns, "goal", kGoalSpeed,
+                     period_ns / bare.period_ns / kGoalSpeed});
+  figures.push_back({"sim.arm_substep", "ns", bare.period_ns / (substeps * arm_count), "", NAN, NAN});
+  figures.push_back({"sim_world.period", "ns", world.period_ns, "real time", period_ns, world.period_ns / period_ns});
+  figures.push_back({"sim_world.speed", "x realtime", period_ns / world.period_ns, "goal", kGoalSpeed,
+                     period_ns / world.period_ns / kGoalSpeed});
+  figures.push_back({"sim_1substep.speed", "x realtime", period_ns / single.period_ns, "goal", kGoalSpeed,
+                     period_ns / single.period_ns / kGoalSpeed});
+  const uint64_t allocations = bare.allocations + world.allocations + single.allocations;
+  figures.push_back({"allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
+  std::printf("bench_sim: %d arms at %.0f Hz, %d sub-steps per period, %d batches of %d periods "
+              "(read + write + sleep_until)\n",
+              arm_count, config.loop.rate_hz, config.sim.substeps, batches, kPeriodsPerBatch);
+  bench::print_figures(figures);
+  if (!bench::write_figures(out_dir + "/sim.json", figures)) return 1;
+  if (allocations != 0) {
+    std::fprintf(stderr, "bench_sim: the simulated periods allocated\n");
+    return 1;
+  }
+  return 0;
+}
