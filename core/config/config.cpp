@@ -25,6 +25,7 @@ constexpr double kIntMax = static_cast<double>(std::numeric_limits<int>::max());
 
 const char* const kArmNames[kArmCount] = {"MTMR", "MTML", "PSM1", "PSM2"};
 const char* const kHalBackendNames[] = {"sim", "socketcan", "fpga", nullptr};
+const char* const kParadigmNames[] = {"telemanipulation", "supervised", "shared_vf", "shared_mapping", nullptr};
 
 // ---------------------------------------------------------------------------------------------
 // Building table rows. BIND(T, member) names a Config member and checks at compile time that it
@@ -159,6 +160,47 @@ const ConfigKey kKeys[] = {
             "Integration steps of the simulated dynamics per control period."),
     bool_key("/sim/realtime", BIND(bool, sim.realtime), "false",
              "Pace the simulated clock to the wall clock; false runs as fast as possible."),
+
+    enum_key("/assist/insertion_paradigm", BIND(ParadigmChoice, assist.insertion_paradigm), kParadigmNames,
+             "\"shared_mapping\"", "Paradigm that runs needle insertion (MTMR -> PSM1)."),
+    enum_key("/assist/extraction_paradigm", BIND(ParadigmChoice, assist.extraction_paradigm), kParadigmNames,
+             "\"shared_mapping\"", "Paradigm that runs needle extraction (MTML -> PSM2)."),
+    string_key("/assist/passwords/selection", BIND(char[8], assist.selection_password), "\"RL\"",
+               "Gripper password of stitch selection: R and L closures, prefix-free with the others."),
+    string_key("/assist/passwords/insertion", BIND(char[8], assist.insertion_password), "\"RR\"",
+               "Gripper password of needle insertion."),
+    string_key("/assist/passwords/extraction", BIND(char[8], assist.extraction_password), "\"LL\"",
+               "Gripper password of needle extraction."),
+    number_key("/assist/password_timeout_s", BIND(double, assist.password_timeout_s), "2", 0.2, 30, "s",
+               "A partial password is dropped after this long without a closure."),
+    number_key("/assist/touch_threshold_N", BIND(double, assist.touch_threshold_N), "0.5", 0.1, 10, "N",
+               "rho_s: slave force norm that counts as touching the tissue during selection."),
+    number_key("/assist/needle_radius_m", BIND(double, assist.needle_radius_m), "0.00875", 0.002, 0.05, "m",
+               "Needle radius r (GL-222: 17.5 mm external diameter)."),
+    number_key("/assist/needle_grasp_angle_rad", BIND(double, assist.needle_grasp_angle_rad), "2.4", 0.5, 3.1,
+               "rad", "Where PSM1 holds the needle: angle along the arc from the tip (controller's belief)."),
+    number_key("/assist/insertion_angle_rad", BIND(double, assist.insertion_angle_rad), "0.15", 0, 1.5, "rad",
+               "beta_i: path before the insertion point."),
+    number_key("/assist/extraction_angle_rad", BIND(double, assist.extraction_angle_rad), "0.4", 0, 1.5, "rad",
+               "beta_e: how far the tip is driven beyond the extraction point for the other arm."),
+    number_key("/assist/extraction_sweep_rad", BIND(double, assist.extraction_sweep_rad), "2", 0.2, 3.1, "rad",
+               "Angle the tip is drawn along the circle during extraction."),
+    number_key("/assist/scale", BIND(double, assist.scale), "0.2", 0.01, 1, "",
+               "s: slave displacement per master displacement (eqs. 3, 6, 10)."),
+    number_key("/assist/insertion_stiffness_N_per_m", BIND(double, assist.insertion_stiffness_N_per_m), "300", 0,
+               1000, "N/m", "k_d of the master fixture during insertion."),
+    number_key("/assist/extraction_stiffness_N_per_m", BIND(double, assist.extraction_stiffness_N_per_m), "150",
+               0, 1000, "N/m", "k_d of the master fixture during extraction."),
+    number_key("/assist/stiffness_filter_gain_per_s", BIND(double, assist.stiffness_filter_gain_per_s), "2", 0.1,
+               100, "1/s", "K_p of the stiffness filter k-dot = K_p (k_d - k)."),
+    number_key("/assist/adaptation_threshold_N", BIND(double, assist.adaptation_threshold_N), "2", 0, 20, "N",
+               "rho_m: element-wise master force below which the stitch frame does not adapt."),
+    number_key("/assist/observer_gain_per_s", BIND(double, assist.observer_gain_per_s), "50", 1, 1000, "1/s",
+               "K_I of the momentum observers (time constant 1/K_I)."),
+    number_key("/assist/supervised_velocity_per_s", BIND(double, assist.supervised_velocity_per_s), "0.2", 0.01,
+               5, "1/s", "Trapezoidal law of the supervised paradigm: peak d sigma / dt."),
+    number_key("/assist/supervised_acceleration_per_s2", BIND(double, assist.supervised_acceleration_per_s2),
+               "0.4", 0.01, 50, "1/s^2", "Trapezoidal law: peak d^2 sigma / dt^2."),
 };
 constexpr int kKeyCount = static_cast<int>(sizeof(kKeys) / sizeof(kKeys[0]));
 

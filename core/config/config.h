@@ -82,6 +82,32 @@ struct SimConfig {
   bool realtime = false;      // pace the simulated clock to the wall clock
 };
 
+// The control paradigms of Sec. III-B, in the order of core/assist/paradigm.h's ParadigmKind.
+enum class ParadigmChoice : int32_t { kTelemanipulation = 0, kSupervised = 1, kSharedVf = 2, kSharedMapping = 3 };
+
+struct AssistConfig {
+  ParadigmChoice insertion_paradigm = ParadigmChoice::kSharedMapping;
+  ParadigmChoice extraction_paradigm = ParadigmChoice::kSharedMapping;
+  char selection_password[8] = "RL";   // right (R) and left (L) gripper closures
+  char insertion_password[8] = "RR";
+  char extraction_password[8] = "LL";
+  double password_timeout_s = 2.0;
+  double touch_threshold_N = 0.5;      // rho_s
+  double needle_radius_m = 0.00875;    // GL-222: 17.5 mm external diameter
+  double needle_grasp_angle_rad = 2.4; // where PSM1 holds the needle, along the arc from the tip
+  double insertion_angle_rad = 0.15;   // beta_i
+  double extraction_angle_rad = 0.4;   // beta_e
+  double extraction_sweep_rad = 2.0;
+  double scale = 0.2;                  // s, master-to-slave motion scale
+  double insertion_stiffness_N_per_m = 300.0;   // k_d
+  double extraction_stiffness_N_per_m = 150.0;
+  double stiffness_filter_gain_per_s = 2.0;     // K_p
+  double adaptation_threshold_N = 2.0;          // rho_m
+  double observer_gain_per_s = 50.0;            // K_I
+  double supervised_velocity_per_s = 0.2;       // trapezoidal law, sigma units
+  double supervised_acceleration_per_s2 = 0.4;
+};
+
 struct Config {
   char source_file[kConfigPathLength] = {};  // the file label it was read from
   HalConfig hal;
@@ -90,6 +116,7 @@ struct Config {
       {true, {}, "handle"}, {true, {}, "handle"}, {true, {}, "tool_tip"}, {true, {}, "tool_tip"}};
   WorldConfig world;
   SimConfig sim;
+  AssistConfig assist;
 
   ArmConfig& arm(ArmId id) { return arms[static_cast<int>(id)]; }
   const ArmConfig& arm(ArmId id) const { return arms[static_cast<int>(id)]; }

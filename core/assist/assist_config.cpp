@@ -1,0 +1,48 @@
+#include "core/assist/assist_config.h"
+
+#include <cstdio>
+#include <cstring>
+
+namespace suture {
+
+bool assist_settings_from(const Config& config, AssistSettings* s, std::string* error) {
+  const AssistConfig& a = config.assist;
+  *s = AssistSettings{};
+  s->insertion_paradigm = static_cast<ParadigmKind>(a.insertion_paradigm);
+  s->extraction_paradigm = static_cast<ParadigmKind>(a.extraction_paradigm);
+  const char* passwords[] = {a.selection_password, a.insertion_password, a.extraction_password};
+  char* targets[] = {s->passwords.selection, s->passwords.insertion, s->passwords.extraction};
+  for (int i = 0; i < 3; ++i) {
+    if (std::strlen(passwords[i]) > static_cast<size_t>(kMaxPasswordLength)) {
+      *error = std::string(config.source_file) + ": /assist/passwords: '" + passwords[i] + "' is longer than " +
+               std::to_string(kMaxPasswordLength) + " closures";
+      return false;
+    }
+    std::snprintf(targets[i], kMaxPasswordLength + 1, "%s", passwords[i]);
+  }
+  char why[160];
+  if (!validate_passwords(s->passwords, why, sizeof why)) {
+    *error = std::string(config.source_file) + ": /assist/passwords: " + why;
+    return false;
+  }
+  s->console.password_timeout_s = a.password_timeout_s;
+  s->touch.threshold_N = a.touch_threshold_N;
+  s->stitch.needle_radius_m = a.needle_radius_m;
+  s->grasp.radius_m = a.needle_radius_m;
+  s->grasp.grasp_angle_rad = a.needle_grasp_angle_rad;
+  s->insertion_angle = a.insertion_angle_rad;
+  s->extraction_angle = a.extraction_angle_rad;
+  s->extraction_sweep = a.extraction_sweep_rad;
+  s->paradigms.telemanipulation.scale = a.scale;
+  s->paradigms.shared_vf.scale = a.scale;
+  s->stiffness.insertion_stiffness = a.insertion_stiffness_N_per_m;
+  s->stiffness.extraction_stiffness = a.extraction_stiffness_N_per_m;
+  s->stiffness.gain = a.stiffness_filter_gain_per_s;
+  s->adaptation.force_threshold = a.adaptation_threshold_N;
+  s->observer_gain = a.observer_gain_per_s;
+  s->paradigms.supervised.law.velocity_max = a.supervised_velocity_per_s;
+  s->paradigms.supervised.law.acceleration_max = a.supervised_acceleration_per_s2;
+  return true;
+}
+
+}  // namespace suture

@@ -1,0 +1,53 @@
+// /assist/... keys reach the controller's settings; inconsistent passwords are refused by name.
+#include <gtest/gtest.h>
+
+#include "core/assist/assist_config.h"
+
+using namespace suture;
+
+namespace {
+// Arms absent: only the assist section matters here.
+const std::string kNoArms =
+    R"("arms": {"MTMR": {"present": false}, "MTML": {"present": false}, "PSM1": {"present": false},
+      "PSM2": {"present": false}}, )";
+}  // namespace
+
+TEST(AssistConfig, KeysReachTheSettings) {
+  Config config;
+  ConfigErrors errors;
+  ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("assist": {"insertion_paradigm": "supervised", "extraction_paradigm": "shared_vf",
+      "passwords": {"selection": "LRL", "insertion": "RRL", "extraction": "LLR"}, "scale": 0.3,
+      "insertion_stiffness_N_per_m": 250, "touch_threshold_N": 0.7}})").c_str(),
+                                "run.json", "", &config, &errors))
+      << (errors.empty() ? "" : errors.messages[0]);
+  AssistSettings s;
+  std::string error;
+  ASSERT_TRUE(assist_settings_from(config, &s, &error)) << error;
+  EXPECT_EQ(s.insertion_paradigm, ParadigmKind::kSupervised);
+  EXPECT_EQ(s.extraction_paradigm, ParadigmKind::kSharedVirtualFixture);
+  EXPECT_STREQ(s.passwords.selection, "LRL");
+  EXPECT_STREQ(s.passwords.extraction, "LLR");
+  EXPECT_EQ(s.paradigms.telemanipulation.scale, 0.3);
+  EXPECT_EQ(s.paradigms.shared_vf.scale, 0.3);
+  EXPECT_EQ(s.stiffness.insertion_stiffness, 250.0);
+  EXPECT_EQ(s.touch.threshold_N, 0.7);
+  EXPECT_STREQ(paradigm_name(static_cast<ParadigmKind>(ParadigmChoice::kSharedMapping)), "shared_mapping");
+}
+
+TEST(AssistConfig, PrefixPasswordsAreRefusedNamingTheKey) {
+  Config config;
+  ConfigErrors errors;
+  ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("assist": {"passwords": {"insertion": "R"}}})").c_str(), "run.json", "", &config, &errors));
+  AssistSettings s;
+  std::string error;
+  EXPECT_FALSE(assist_settings_from(config, &s, &error));
+  EXPECT_EQ(error, "run.json: /assist/passwords: insertion password 'R' is a prefix of selection password 'RL'");
+}
+
+TEST(AssistConfig, UnknownParadigmIsAConfigError) {
+  Config config;
+  ConfigErrors errors;
+  EXPECT_FALSE(parse_config_text(("{" + kNoArms + R"("assist": {"insertion_paradigm": "autopilot"}})").c_str(), "run.json", "", &config, &errors));
+  ASSERT_FALSE(errors.empty());
+  EXPECT_NE(errors.messages[0].find("/assist/insertion_paradigm"), std::string::npos) << errors.messages[0];
+}
