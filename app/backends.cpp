@@ -37,6 +37,7 @@ bool open_backend(const Config& config, OpenedBackend* out, std::string* error) 
     if (entry.id == HalBackend::kSim) {
       static sim::SimBackendConfig sim_config;
       sim_config = sim::sim_backend_config_from(config);
+      sim_config.with_world = config.sim.world;
       if (entry.methods->open(&sim_config, &backend, &hal_err) != 0) {
         *error = std::string("sim backend: ") + hal_err.message;
         return false;

@@ -1,6 +1,6 @@
-// `suture demo`: the loop on the configured HAL (the simulated one by default) for a few
-// seconds: masters under gravity compensation, slaves holding, a scripted hand pushing the
-// right master, then the loop statistics.
+// `suture demo`: one stitch on the simulated HAL through the whole controller, to see the pieces
+// work together: passwords typed with the master grippers, the stitch taken at the phantom's two
+// marks, and a supervised needle insertion, with the metrics of Sec. V at the end.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -11,10 +11,11 @@
 #include "app/backends.h"
 #include "app/commands.h"
 #include "app/realtime.h"
+#include "core/assist/assist_config.h"
+#include "core/assist/assist_controller.h"
 #include "core/config/config.h"
-#include "core/control/gravity_hold.h"
 #include "core/loop/control_loop.h"
-#include "core/model/kinematics.h"
+#include "core/model/inverse_kinematics.h"
 #include "core/robot/arm_set.h"
 #include "sim_hal/sim_backend.h"
 
@@ -22,10 +23,12 @@ namespace suture::app {
 namespace {
 
 const char kUsage[] =
-    "usage: suture demo [--config FILE] [--seconds S]\n"
-    "  Runs the control loop for S simulated seconds (default 3) on the configured HAL. On the\n"
-    "  simulated HAL a scripted hand pushes the right master with 2 N along +x between 0.5 s and\n"
-    "  1.5 s; the masters are gravity-compensated, so the handle drifts with the push and stops.\n";
+    "usage: suture demo [--config FILE]\n"
+    "  One stitch on the simulated HAL: a scripted operator types the stitch-selection password\n"
+    "  (right then left gripper squeeze), presses coag, and the stitch is taken at the phantom's two\n"
+    "  marks; then the insertion password, coag, and the supervised paradigm drives PSM1's needle\n"
+    "  along the planned circle. Prints the progress, the metrics and the loop statistics.\n"
+    "  The configuration must select the sim backend with /sim/world true.\n";
 
 double wall_seconds() {
   timespec ts;
@@ -33,28 +36,71 @@ double wall_seconds() {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-Vec3 handle_position(ArmSet& arms, const hal_input_frame& in, int arm) {
-  JointVector q(arms.model[arm].dof);
-  for (int i = 0; i < q.size(); ++i) q[i] = in.arm[arm].position[i];
-  forward_kinematics(arms.model[arm], arms.workspace[arm], q);
-  return arms.base_in_world[arm] * frame_pose(arms.model[arm], arms.workspace[arm], arms.tip_frame[arm]).p;
+// PSM1's joints that put the believed needle tip at the start of the path: solved at the middle
+// of the path first, so the wrist is mid-range over the whole sweep.
+bool place_psm1_for_insertion(const AssistController& c, ArmSet& arms, const StitchSelection& selection,
+                              sim::SimBackend& sim, std::string* error) {
+  StitchFrame frame;
+  const StitchRejection rejection = make_stitch_frame(selection, c.settings.stitch, &frame);
+  if (rejection != StitchRejection::kNone) {
+    *error = std::string("the phantom's marks make no stitch: ") + stitch_rejection_text(rejection);
+    return false;
+  }
+  NeedlePath path;
+  path.radius = frame.radius;
+  path.base_angle = frame.base_angle;
+  path.insertion_angle = c.settings.insertion_angle;
+  path.extraction_angle = c.settings.extraction_angle;
+  const Pose jaw_in_needle_tip =
+      (c.needle_grasp[0].needle_in_tip * needle_tip_in_needle(c.needle_grasp[0].radius_m)).inverse();
+  const int psm = static_cast<int>(ArmId::kPSM1);
+  JointVector q = JointVector::Zero(arms.model[psm].dof);
+  q[2] = 0.12;
+  IkSettings ik;
+  ik.joints = 6;
+  for (double sigma : {0.5, 0.0}) {
+    const Pose target = arms.base_in_world[psm].inverse() * frame.frame * path.tip_pose(sigma) * jaw_in_needle_tip;
+    const IkResult r = solve_frame_pose(arms.model[psm], arms.workspace[psm], arms.tip_frame[psm], target, ik, q);
+    if (!r.converged) {
+      *error = "PSM1 cannot reach the stitch (IK residual " + std::to_string(r.position_error * 1e3) + " mm)";
+      return false;
+    }
+  }
+  sim.set_arm_state(psm, q, JointVector::Zero(q.size()));
+  return true;
 }
+
+struct Demo {
+  ControlLoop* loop;
+  sim::SimBackend* sim;
+  AssistController* assist;
+
+  void run_ms(int ms) { loop->run(static_cast<uint64_t>(ms)); }
+  void squeeze(sim::Hand hand) {
+    sim->scripted_operator().set_gripper(hand, 0.0);
+    run_ms(150);
+    sim->scripted_operator().set_gripper(hand, 0.8);
+    run_ms(150);
+  }
+  void type(const char* password) {
+    for (const char* c = password; *c; ++c) squeeze(*c == 'R' ? sim::Hand::kRight : sim::Hand::kLeft);
+    std::printf("  typed %-3s -> %s\n", password, fsm_state_name(assist->fsm.state));
+  }
+  void coag(bool down) {
+    if (down) sim->scripted_operator().press(sim::Pedal::kCoag);
+    else sim->scripted_operator().release(sim::Pedal::kCoag);
+    run_ms(5);
+    std::printf("  coag %-4s -> %s\n", down ? "down" : "up", fsm_state_name(assist->fsm.state));
+  }
+};
 
 }  // namespace
 
 int demo_command(int argc, char** argv) {
   const char* config_path = "config/default.json";
-  double seconds = 3.0;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--config") && i + 1 < argc) {
       config_path = argv[++i];
-    } else if (!std::strcmp(argv[i], "--seconds") && i + 1 < argc) {
-      char* end = nullptr;
-      seconds = std::strtod(argv[++i], &end);
-      if (*end || !(seconds > 0.0) || seconds > 3600.0) {
-        std::fprintf(stderr, "suture demo: --seconds: '%s' is not a duration in (0, 3600]\n", argv[i]);
-        return 2;
-      }
     } else if (!std::strcmp(argv[i], "--help")) {
       std::fputs(kUsage, stdout);
       return 0;
@@ -69,61 +115,95 @@ int demo_command(int argc, char** argv) {
     errors.print(stderr);
     return 1;
   }
+  if (config.hal.backend != HalBackend::kSim || !config.sim.world) {
+    std::fprintf(stderr, "suture demo: %s: the demo needs /hal/backend \"sim\" and /sim/world true\n", config_path);
+    return 2;
+  }
   static ArmSet arms;
+  static AssistController assist;
+  static AssistSettings settings;
   std::string error;
-  if (!load_arm_set(config, &arms, &error)) {
+  if (!load_arm_set(config, &arms, &error) || !assist_settings_from(config, &settings, &error)) {
     std::fprintf(stderr, "suture demo: %s\n", error.c_str());
     return 1;
   }
+  settings.insertion_paradigm = ParadigmKind::kSupervised;  // the one paradigm that needs no operator skill
   OpenedBackend backend;
   if (!open_backend(config, &backend, &error)) {
     std::fprintf(stderr, "suture demo: %s\n", error.c_str());
     return 1;
   }
-  auto* sim = config.hal.backend == HalBackend::kSim ? static_cast<sim::SimBackend*>(backend.typed) : nullptr;
-  if (sim) {
-    sim->scripted_operator().apply_hand_wrench(sim::Hand::kRight, Vec3(2.0, 0.0, 0.0), Vec3::Zero(), 500000000);
-    sim->scripted_operator().apply_hand_wrench(sim::Hand::kRight, Vec3::Zero(), Vec3::Zero(), 1500000000);
-  }
-
-  static GravityHoldController controller;
-  controller.arms = &arms;
-  LoopSettings settings;
-  settings.rate_hz = config.loop.rate_hz;
-  settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
-  LoopCallbacks callbacks;
-  callbacks.context = &controller;
-  callbacks.controller = gravity_hold_tick;
-  static ControlLoop loop;
-  enter_realtime(config.loop.realtime, stderr);
-  if (!loop.start(backend.handle, settings, callbacks)) {
-    std::fprintf(stderr, "suture demo: the loop refused rate %.1f Hz\n", settings.rate_hz);
+  auto* sim = static_cast<sim::SimBackend*>(backend.typed);
+  const double dt = 1.0 / config.loop.rate_hz;
+  if (!assist_init(assist, &arms, settings, dt, &error)) {
+    std::fprintf(stderr, "suture demo: %s\n", error.c_str());
     close_backend(backend);
     return 1;
   }
-  const uint64_t ticks = static_cast<uint64_t>(std::llround(seconds * settings.rate_hz));
-  std::printf("suture demo: %s backend, %.0f Hz, %.1f s (%llu ticks)\n", hal_backend_name(config.hal.backend),
-              settings.rate_hz, seconds, static_cast<unsigned long long>(ticks));
-  loop.step();
-  const Vec3 start = handle_position(arms, loop.last_input(), 0);
-  const double wall_start = wall_seconds();
-  for (int second = 0; second * settings.rate_hz < ticks; ++second) {
-    const uint64_t chunk = std::min<uint64_t>(static_cast<uint64_t>(settings.rate_hz), ticks - second * settings.rate_hz);
-    loop.run(chunk);
-    const Vec3 p = handle_position(arms, loop.last_input(), 0);
-    std::printf("  t = %4.1f s  MTMR handle moved %6.1f mm  faults 0x%x\n", (second * settings.rate_hz + chunk) / settings.rate_hz,
-                (p - start).norm() * 1e3, loop.faults());
+  const sim::World& world = *sim->world();
+  StitchSelection marks;
+  marks.insertion_point = world.tissue().insertion_mark_world;
+  marks.extraction_point = world.tissue().extraction_mark_world;
+  marks.insertion_finger = marks.extraction_finger = Vec3(0.0, 0.0, -1.0);
+  if (!place_psm1_for_insertion(assist, arms, marks, *sim, &error)) {
+    std::fprintf(stderr, "suture demo: %s\n", error.c_str());
+    close_backend(backend);
+    return 1;
   }
+
+  static ControlLoop loop;
+  LoopSettings loop_settings;
+  loop_settings.rate_hz = config.loop.rate_hz;
+  loop_settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  LoopCallbacks callbacks;
+  callbacks.context = &assist;
+  callbacks.controller = assist_tick;
+  enter_realtime(config.loop.realtime, stderr);
+  if (!loop.start(backend.handle, loop_settings, callbacks)) {
+    std::fprintf(stderr, "suture demo: the loop refused rate %.1f Hz\n", loop_settings.rate_hz);
+    close_backend(backend);
+    return 1;
+  }
+  std::printf("suture demo: %s, sim backend with the phantom, %.0f Hz loop\n", config_path, loop_settings.rate_hz);
+  const double wall_start = wall_seconds();
+  Demo demo{&loop, sim, &assist};
+  sim->scripted_operator().set_gripper(sim::Hand::kRight, 0.8);
+  sim->scripted_operator().set_gripper(sim::Hand::kLeft, 0.8);
+  demo.run_ms(300);
+  demo.type(settings.passwords.selection);
+  demo.coag(true);
+  const StitchRejection taken = assist_select_stitch(assist, marks);
+  std::printf("  stitch at the marks (%.1f mm apart): %s, base angle %.1f deg\n",
+              (marks.insertion_point - marks.extraction_point).norm() * 1e3, stitch_rejection_text(taken),
+              assist.stitch.base_angle * 180.0 / M_PI);
+  demo.coag(false);
+  demo.type(settings.passwords.insertion);
+  demo.coag(true);
+  const PairCommand& command = assist.command[0];
+  for (int ms = 0; ms < 10000 && !command.finished && assist.fsm.state == FsmState::kInsertionActive; ms += 500) {
+    demo.run_ms(500);
+    std::printf("  t %5.1f s  sigma %.3f  tip off the circle %.3f mm  f_nt %.2f N  needle %s\n",
+                sim->now_ns() * 1e-9, command.sigma, assist.status.path_error * 1e3, assist.status.out_of_tangent_force,
+                world.needle().exited ? "through" : (world.needle().entered ? "in the tissue" : "outside"));
+  }
+  const bool finished = command.finished;
+  demo.coag(false);
   const double wall = wall_seconds() - wall_start;
+  const PhaseMetrics& m = assist.status.metrics[0];
+  std::printf("insertion (supervised): %.2f s, f_nt mean %.2f N max %.2f N, path error rms %.3f mm max %.3f mm\n",
+              m.time_s, m.fnt_mean_N, m.fnt_max_N, m.path_rms_m * 1e3, m.path_max_m * 1e3);
+  const sim::NeedleState& needle = world.needle();
+  std::printf("needle: entered %.2f mm from the insertion mark, exited %.2f mm from the extraction mark\n",
+              (needle.entry_point_world - marks.insertion_point).norm() * 1e3,
+              (needle.exit_point_world - marks.extraction_point).norm() * 1e3);
   const LoopStatistics& s = loop.statistics();
-  std::printf("loop: %llu ticks, %llu overruns, worst lateness %.3f ms, worst tick %.1f us, %.0fx real time\n",
+  std::printf("loop: %llu ticks, %llu overruns, worst tick %.1f us, %.1f s simulated in %.2f s (%.0fx real time)\n",
               static_cast<unsigned long long>(s.ticks), static_cast<unsigned long long>(s.overruns),
-              s.worst_lateness_ns * 1e-6, s.worst_tick_ns * 1e-3, seconds / wall);
-  hal_fault_report report{};
-  backend.handle.methods->faults(backend.handle.backend, &report);
-  if (report.latched) std::printf("HAL faults latched: 0x%x (%s)\n", report.latched, report.last_message);
+              s.worst_tick_ns * 1e-3, sim->now_ns() * 1e-9, wall, sim->now_ns() * 1e-9 / wall);
+  const bool ok = finished && needle.exited && loop.faults() == 0;
   close_backend(backend);
-  return loop.faults() == 0 ? 0 : 1;
+  if (!ok) std::fprintf(stderr, "suture demo: the stitch did not complete\n");
+  return ok ? 0 : 1;
 }
 
 }  // namespace suture::app

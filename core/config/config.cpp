@@ -160,6 +160,8 @@ const ConfigKey kKeys[] = {
             "Integration steps of the simulated dynamics per control period."),
     bool_key("/sim/realtime", BIND(bool, sim.realtime), "false",
              "Pace the simulated clock to the wall clock; false runs as fast as possible."),
+    bool_key("/sim/world", BIND(bool, sim.world), "true",
+             "Simulate the tissue phantom, the needle in PSM1's jaw and the trocar force sensors."),
 
     enum_key("/assist/insertion_paradigm", BIND(ParadigmChoice, assist.insertion_paradigm), kParadigmNames,
              "\"shared_mapping\"", "Paradigm that runs needle insertion (MTMR -> PSM1)."),

@@ -80,6 +80,7 @@ struct SimConfig {
   int seed = 1;
   int substeps = 4;           // integration steps per control period
   bool realtime = false;      // pace the simulated clock to the wall clock
+  bool world = true;          // simulate the tissue phantom, the needle and the trocar sensor
 };
 
 // The control paradigms of Sec. III-B, in the order of core/assist/paradigm.h's ParadigmKind.
