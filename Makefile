@@ -18,6 +18,14 @@ ifeq ($(DEBUG),1)
 BUILD := build/debug
 endif
 
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+# Quiet by default: one line per file; V=1 prints the whole commands.
+ifeq ($(V),1)
+Q :=
+else
+Q := @
+endif
+
 CC  ?= gcc
 CXX ?= g++
 PKGS := eigen3 urdfdom ccd lcm glib-2.0 nlohmann_json
@@ -67,6 +75,7 @@ BENCH_SRC  := $(sort $(wildcard test/bench/bench_*.cpp))
 BENCH_BINS := $(patsubst test/bench/%.cpp,$(BUILD)/benchbin/%,$(BENCH_SRC))
 
 GTEST_LIBS := -lgtest -lgtest_main
+-include msgs/msgs.mk
 -include test/bench/pinocchio.mk
 
 .PHONY: all build run test bench deps clean check-deps
@@ -75,7 +84,7 @@ GTEST_LIBS := -lgtest -lgtest_main
 .DEFAULT_GOAL := all
 
 all: check-deps
-	@$(MAKE) --no-print-directory build
+	@$(MAKE) --no-print-directory -j$(JOBS) build
 
 build: $(SUTURE) $(TEST_BINS) $(BENCH_BINS)
 
@@ -86,15 +95,15 @@ deps:
 	@tools/install_deps.sh
 
 run: check-deps
-	@$(MAKE) --no-print-directory $(SUTURE)
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE)
 	$(SUTURE) demo --config config/default.json
 
 test: check-deps
-	@$(MAKE) --no-print-directory $(SUTURE) $(TEST_BINS)
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS)
 	@tools/run_tests.sh $(BUILD)
 
 bench: check-deps
-	@$(MAKE) --no-print-directory $(SUTURE) $(BENCH_BINS)
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(BENCH_BINS)
 	@BUILD=$(BUILD) tools/run_benchmarks.sh $(BUILD)
 
 clean:
@@ -102,16 +111,18 @@ clean:
 
 $(BUILD)/obj/%.c.o: %.c
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) $(PKG_CFLAGS) $(CFLAGS) -MMD -MP -c $< -o $@
+	@echo "CC   $<"
+	$(Q)$(CC) $(CPPFLAGS) $(PKG_CFLAGS) $(CFLAGS) -MMD -MP -c $< -o $@
 
 $(BUILD)/obj/%.cpp.o: %.cpp
 	@mkdir -p $(dir $@)
-	$(CXX) $(CPPFLAGS) $(PKG_CFLAGS) $(CXXFLAGS) -MMD -MP -c $< -o $@
+	@echo "CXX  $<"
+	$(Q)$(CXX) $(CPPFLAGS) $(PKG_CFLAGS) $(CXXFLAGS) -MMD -MP -c $< -o $@
 
 define static_lib
 $(1): $(call obj_of,$(2))
 	@mkdir -p $$(dir $$@)
-	rm -f $$@ && ar rcs $$@ $$^
+	$(Q)rm -f $$@ && ar rcs $$@ $$^
 endef
 $(eval $(call static_lib,$(LIB_CORE),$(CORE_SRC)))
 $(eval $(call static_lib,$(LIB_HAL),$(HAL_SRC)))
@@ -121,14 +132,17 @@ $(eval $(call static_lib,$(LIB_APP),$(APP_SRC)))
 
 $(SUTURE): $(BUILD)/obj/app/main.cpp.o $(LIBS_ALL)
 	@mkdir -p $(dir $@)
-	$(CXX) $(LDSAN) -o $@ $< $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
+	@echo "LINK $@"
+	$(Q)$(CXX) $(LDSAN) -o $@ $< $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
 
 $(BUILD)/test/%: $(BUILD)/obj/test/unit/%.cpp.o $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL)
 	@mkdir -p $(dir $@)
-	$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(GTEST_LIBS) $(PKG_LIBS) $(LDLIBS)
+	@echo "LINK $@"
+	$(Q)$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(GTEST_LIBS) $(PKG_LIBS) $(LDLIBS)
 
 $(BUILD)/benchbin/%: $(BUILD)/obj/test/bench/%.cpp.o $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL)
 	@mkdir -p $(dir $@)
-	$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
+	@echo "LINK $@"
+	$(Q)$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS) $(BENCH_LDLIBS)
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

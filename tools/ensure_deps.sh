@@ -8,7 +8,8 @@ done
 for header in /usr/include/gtest/gtest.h /usr/include/benchmark/benchmark.h; do
   [ -f "$header" ] || missing+=("$header")
 done
-for tool in check_urdf lcm-gen; do
+python3 -c 'import lcm' >/dev/null 2>&1 || missing+=("python3-module:lcm")
+for tool in check_urdf lcm-gen javac; do
   command -v "$tool" >/dev/null 2>&1 || missing+=("command:$tool")
 done
 if [ ${#missing[@]} -gt 0 ]; then

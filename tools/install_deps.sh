@@ -9,9 +9,12 @@ DEBIAN_PACKAGES=(
   libeigen3-dev liburdfdom-dev liburdfdom-tools libccd-dev
   liblcm-dev liblcm-bin liblcm-java libglib2.0-dev
   nlohmann-json3-dev libgtest-dev libbenchmark-dev
-  can-utils
+  can-utils default-jdk-headless
 )
 echo "suture: installing Debian packages: ${DEBIAN_PACKAGES[*]}"
 export DEBIAN_FRONTEND=noninteractive
 as_root apt-get update -q
 as_root apt-get install -y -q --no-install-recommends "${DEBIAN_PACKAGES[@]}"
+
+# The Python LCM module: the interop test and the host tools decode messages with it.
+"$(dirname "$0")/install_lcm_python.sh" || echo "suture: warning: Python lcm module not installed; the Python interop test will say it skipped"

@@ -1,0 +1,343 @@
+// LCM benchmark, all figures measured in one run on this machine:
+//
+// 1. Cost per control tick of the telemetry set (4 x <ARM>/measured_js + loop/stats) through
+//    msgs::Telemetry::on_tick (encode into owned buffers + lcm_publish), against the reference of
+//    what lcm-gen's generated _publish does for the same five messages (malloc, encode,
+//    lcm_publish, free: its body, reproduced here because the project generates C without it).
+//    Also the encode share alone, and the deferred mode's tick (a copy into the ring).
+// 2. One-way latency publish -> handler over udpm on this host, between two threads with their
+//    own lcm_t: raw lcm_publish of pre-encoded bytes -> lcm_handle callback, against the
+//    project's layer (Publisher<joint_state_t> -> Subscriber<joint_state_t> with validation).
+//    Interleaved in rounds so both see the same machine. If udpm does not work here, memq:// is
+//    used instead and the figure names say so.
+//
+// Writes DIR/lcm.json (--out-dir DIR). Exit 1 if the project's publish path allocates.
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "msgs/lcm_bus.h"
+#include "msgs/telemetry.h"
+#include "test/bench/bench_report.h"
+#include "test/support/alloc_counter.h"
+
+using namespace suture;
+using namespace suture::msgs;
+
+namespace {
+
+hal_input_frame make_frame(uint64_t sequence) {
+  hal_input_frame in{};
+  in.sequence = sequence;
+  in.timestamp_ns = static_cast<int64_t>(sequence) * 1000000;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    in.arm[a].present = 1;
+    in.arm[a].axis_count = a < 2 ? 8 : 7;
+    for (int i = 0; i < HAL_MAX_AXES; ++i) {
+      in.arm[a].position[i] = 0.01 * i + a + 1e-6 * static_cast<double>(sequence);
+      in.arm[a].velocity[i] = -0.1 * i;
+      in.arm[a].effort[i] = 0.05 * a;
+    }
+  }
+  return in;
+}
+
+// The body of lcm-gen 1.3.1's generated <type>_publish, for any generated type.
+template <class T>
+int generated_publish(lcm_t* lc, const char* channel, const T* p) {
+  int max_data_size = MsgTraits<T>::encoded_size(p);
+  uint8_t* buf = static_cast<uint8_t*>(std::malloc(static_cast<size_t>(max_data_size)));
+  if (!buf) return -1;
+  int data_size = MsgTraits<T>::encode(buf, 0, max_data_size, p);
+  if (data_size < 0) {
+    std::free(buf);
+    return data_size;
+  }
+  int status = lcm_publish(lc, channel, buf, static_cast<unsigned int>(data_size));
+  std::free(buf);
+  return status;
+}
+
+// The same messages the telemetry hook builds, published the generated way.
+struct GeneratedTelemetry {
+  lcm_t* lcm = nullptr;
+  suture_msgs_joint_state_t js{};
+  suture_msgs_loop_stats_t stats{};
+  int64_t sequence = 0;
+  void tick(const hal_input_frame& in, const LoopStatistics& s) {
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      const hal_arm_input& arm = in.arm[a];
+      js.timestamp_ns = static_cast<int64_t>(bench::now_ns());
+      js.sequence = sequence;
+      js.hal_time_ns = in.timestamp_ns;
+      js.hal_sequence = static_cast<int64_t>(in.sequence);
+      js.arm = static_cast<int8_t>(a);
+      js.count = static_cast<int8_t>(arm.axis_count);
+      for (int i = 0; i < HAL_MAX_AXES; ++i) {
+        const bool used = i < arm.axis_count;
+        js.position[i] = used ? arm.position[i] : 0.0;
+        js.velocity[i] = used ? arm.velocity[i] : 0.0;
+        js.effort[i] = used ? arm.effort[i] : 0.0;
+        js.axis_status[i] = used ? static_cast<int32_t>(arm.axis_status[i]) : 0;
+      }
+      generated_publish(lcm, channel::measured_js(a), &js);
+    }
+    stats.timestamp_ns = static_cast<int64_t>(bench::now_ns());
+    stats.sequence = sequence++;
+    stats.rate_hz = 1000.0;
+    stats.ticks = static_cast<int64_t>(s.ticks);
+    generated_publish(lcm, channel::kLoopStats, &stats);
+  }
+};
+
+// Encode only: what the layer's publish costs without the lcm_publish call.
+struct EncodeOnly {
+  Publisher<suture_msgs_joint_state_t> js[HAL_ARM_COUNT];
+  Publisher<suture_msgs_loop_stats_t> stats;
+  suture_msgs_joint_state_t jm{};
+  suture_msgs_loop_stats_t sm{};
+  int64_t sink = 0;
+  void tick(const hal_input_frame& in, const LoopStatistics& s) {
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      const hal_arm_input& arm = in.arm[a];
+      jm.arm = static_cast<int8_t>(a);
+      jm.count = static_cast<int8_t>(arm.axis_count);
+      for (int i = 0; i < HAL_MAX_AXES; ++i) {
+        jm.position[i] = arm.position[i];
+        jm.velocity[i] = arm.velocity[i];
+        jm.effort[i] = arm.effort[i];
+      }
+      sink += js[a].encode_only(jm);
+    }
+    sm.ticks = static_cast<int64_t>(s.ticks);
+    sink += stats.encode_only(sm);
+  }
+};
+
+// Times `count` ticks, appending one figure per tick to *ns (reserved by the caller).
+template <class F>
+void time_ticks(int count, std::vector<double>* ns, F&& tick) {
+  LoopStatistics stats;
+  for (int k = 0; k < count; ++k) {
+    const hal_input_frame in = make_frame(static_cast<uint64_t>(k));
+    stats.ticks = static_cast<uint64_t>(k);
+    const double t0 = bench::now_ns();
+    tick(in, stats);
+    ns->push_back(bench::now_ns() - t0);
+  }
+}
+
+// ---- latency ----
+struct Receiver {
+  std::atomic<uint64_t> received{0};
+  std::atomic<bool> stop{false};
+  std::vector<double> latency_ns;  // written by the receiver thread between handshakes only
+};
+
+void raw_handler(const lcm_recv_buf_t* rbuf, const char*, void* user) {
+  auto* r = static_cast<Receiver*>(user);
+  const double now = bench::now_ns();
+  int64_t sent = 0;
+  if (rbuf->data_size >= 16) std::memcpy(&sent, static_cast<const uint8_t*>(rbuf->data) + 8, sizeof sent);
+  r->latency_ns.push_back(now - static_cast<double>(sent));
+  r->received.fetch_add(1, std::memory_order_release);
+}
+
+void layer_handler(void* user, const suture_msgs_joint_state_t& m) {
+  auto* r = static_cast<Receiver*>(user);
+  r->latency_ns.push_back(bench::now_ns() - static_cast<double>(m.timestamp_ns));
+  r->received.fetch_add(1, std::memory_order_release);
+}
+
+int64_t steady_clock_ns(void*) { return static_cast<int64_t>(bench::now_ns()); }
+
+// Waits until the receiver has counted `target` messages; false after 200 ms.
+bool wait_for(const Receiver& r, uint64_t target) {
+  const double deadline = bench::now_ns() + 200e6;
+  while (r.received.load(std::memory_order_acquire) < target) {
+    if (bench::now_ns() > deadline) return false;
+    std::this_thread::yield();
+  }
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string out_dir = bench::out_dir_from_args(argc, argv);
+  std::vector<bench::Figure> figures;
+  bool ok = true;
+
+  // Which transport: udpm if it works on this host, else memq.
+  const RouteCheck route = check_lcm_url(kDefaultUrl, 500);
+  const bool udpm = route.ok;
+  const char* url = udpm ? kDefaultUrl : "memq://";
+  const std::string tr = udpm ? "udpm" : "memq";
+  if (!udpm) {
+    std::printf("bench_lcm: udpm unusable here, measuring over memq:// instead\n");
+    report_route_check(route, stdout);
+  }
+
+  // ---- 1. telemetry tick cost (no receiver on the bus yet) ----
+  const int kTicks = 20000;
+  Bus tx;
+  std::string error;
+  if (!tx.open(url, &error)) {
+    std::fprintf(stderr, "bench_lcm: %s\n", error.c_str());
+    return 1;
+  }
+  Telemetry telemetry;
+  TelemetrySettings settings;
+  settings.decimation = 1;
+  if (!telemetry.open(tx, settings, &error)) {
+    std::fprintf(stderr, "bench_lcm: %s\n", error.c_str());
+    return 1;
+  }
+  const hal_output_frame out{};
+  GeneratedTelemetry generated;
+  generated.lcm = tx.lcm();
+  // Warm-up both, then interleave batches so both see the same conditions.
+  std::vector<double> layer_tick, generated_tick, encode_tick, deferred_tick, warm;
+  for (auto* v : {&layer_tick, &generated_tick, &encode_tick, &deferred_tick, &warm}) v->reserve(kTicks);
+  auto layer = [&](const hal_input_frame& in, const LoopStatistics& s) { telemetry.on_tick(in, out, s, 0); };
+  auto reference = [&](const hal_input_frame& in, const LoopStatistics& s) { generated.tick(in, s); };
+  time_ticks(500, &warm, layer);
+  time_ticks(500, &warm, reference);
+  uint64_t allocations = 0;
+  for (int round = 0; round < 10; ++round) {
+    {
+      const test_support::AllocationScope scope;
+      time_ticks(kTicks / 10, &layer_tick, layer);
+      allocations += scope.allocations();
+    }
+    time_ticks(kTicks / 10, &generated_tick, reference);
+  }
+  // memq copies every message into the heap inside lcm_publish; only udpm shows the layer's own.
+  const bool count_allocations = udpm && test_support::allocation_counting_active();
+
+  EncodeOnly encode_only;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) encode_only.js[a].open(tx, channel::measured_js(a));
+  encode_only.stats.open(tx, channel::kLoopStats);
+  time_ticks(kTicks, &encode_tick, [&](const hal_input_frame& in, const LoopStatistics& s) { encode_only.tick(in, s); });
+
+  Telemetry deferred;
+  TelemetrySettings dsettings = settings;
+  dsettings.deferred = true;
+  dsettings.queue_depth = 1024;
+  deferred.open(tx, dsettings, &error);
+  for (int round = 0; round < 20; ++round) {
+    time_ticks(1000, &deferred_tick, [&](const hal_input_frame& in, const LoopStatistics& s) { deferred.on_tick(in, out, s, 0); });
+    deferred.drain();  // off the clock
+  }
+
+  const double layer_med = bench::median(layer_tick), gen_med = bench::median(generated_tick);
+  figures.push_back({"telemetry_tick." + tr + ".median", "ns", layer_med, "generated _publish", gen_med, layer_med / gen_med});
+  figures.push_back({"telemetry_tick." + tr + ".p99", "ns", bench::percentile(layer_tick, 99.0), "generated _publish",
+                     bench::percentile(generated_tick, 99.0),
+                     bench::percentile(layer_tick, 99.0) / bench::percentile(generated_tick, 99.0)});
+  const double enc = bench::median(encode_tick);
+  figures.push_back({"telemetry_tick.encode_only.median", "ns", enc, "telemetry tick", layer_med, enc / layer_med});
+  const double def = bench::median(deferred_tick);
+  figures.push_back({"telemetry_tick.deferred.median", "ns", def, "telemetry tick", layer_med, def / layer_med});
+  figures.push_back({"telemetry_tick.messages", "count", 5.0, "", NAN, NAN});
+  if (count_allocations) figures.push_back({"telemetry_tick.allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
+
+  // ---- 2. latency publish -> handler ----
+  Bus rx;
+  if (!rx.open(url, &error)) {
+    std::fprintf(stderr, "bench_lcm: %s\n", error.c_str());
+    return 1;
+  }
+  Bus& rx_bus = udpm ? rx : tx;  // memq delivers only within one lcm_t
+  rx_bus.set_clock(steady_clock_ns, nullptr);
+  tx.set_clock(steady_clock_ns, nullptr);
+  Receiver raw_rx, layer_rx;
+  raw_rx.latency_ns.reserve(4096);
+  layer_rx.latency_ns.reserve(4096);
+  lcm_subscription_t* raw_sub = lcm_subscribe(rx_bus.lcm(), "bench/raw", raw_handler, &raw_rx);
+  Subscriber<suture_msgs_joint_state_t> layer_sub;
+  layer_sub.subscribe(rx_bus, "bench/layer", SubscriberSettings{}, layer_handler, &layer_rx);
+  Publisher<suture_msgs_joint_state_t> layer_pub;
+  layer_pub.open(tx, "bench/layer");
+
+  // The raw payload: an encoded joint_state (same size), its timestamp field carrying the send time.
+  suture_msgs_joint_state_t js{};
+  js.arm = HAL_ARM_PSM1;
+  js.count = 7;
+  std::vector<uint8_t> raw(static_cast<size_t>(MsgTraits<suture_msgs_joint_state_t>::encoded_size(&js)));
+  MsgTraits<suture_msgs_joint_state_t>::encode(raw.data(), 0, static_cast<int>(raw.size()), &js);
+
+  std::thread receiver;
+  std::atomic<bool> stop{false};
+  if (udpm) {
+    receiver = std::thread([&] {
+      while (!stop.load(std::memory_order_acquire)) rx_bus.handle(20);
+    });
+  }
+  const int kRounds = 10, kPerRound = 200;
+  int lost = 0;
+  uint64_t raw_target = 0, layer_target = 0;
+  for (int round = 0; round < kRounds + 1; ++round) {  // round 0 warms up and is discarded
+    for (int k = 0; k < kPerRound; ++k) {
+      int64_t t = static_cast<int64_t>(bench::now_ns());
+      std::memcpy(raw.data() + 8, &t, sizeof t);
+      lcm_publish(tx.lcm(), "bench/raw", raw.data(), static_cast<unsigned int>(raw.size()));
+      if (!udpm) tx.handle(0);
+      if (!wait_for(raw_rx, ++raw_target)) {
+        ++lost;
+        raw_target = raw_rx.received.load();
+      }
+    }
+    for (int k = 0; k < kPerRound; ++k) {
+      js.position[0] = k;
+      layer_pub.publish(js);  // stamps timestamp_ns with the steady clock, right before encoding
+      if (!udpm) tx.handle(0);
+      if (!wait_for(layer_rx, ++layer_target)) {
+        ++lost;
+        layer_target = layer_rx.received.load();
+      }
+    }
+    if (round == 0) {
+      raw_rx.latency_ns.clear();
+      layer_rx.latency_ns.clear();
+    }
+  }
+  stop = true;
+  if (receiver.joinable()) receiver.join();
+  lcm_unsubscribe(rx_bus.lcm(), raw_sub);
+  layer_sub.unsubscribe();
+
+  const double raw_med = bench::median(raw_rx.latency_ns), lay_med = bench::median(layer_rx.latency_ns);
+  const double raw_p99 = bench::percentile(raw_rx.latency_ns, 99.0), lay_p99 = bench::percentile(layer_rx.latency_ns, 99.0);
+  figures.push_back({"latency." + tr + ".raw.median", "ns", raw_med, "", NAN, NAN});
+  figures.push_back({"latency." + tr + ".layer.median", "ns", lay_med, "raw lcm_publish", raw_med, lay_med / raw_med});
+  figures.push_back({"latency." + tr + ".raw.p99", "ns", raw_p99, "", NAN, NAN});
+  figures.push_back({"latency." + tr + ".layer.p99", "ns", lay_p99, "raw lcm_publish", raw_p99, lay_p99 / raw_p99});
+  figures.push_back({"latency." + tr + ".samples", "count", static_cast<double>(layer_rx.latency_ns.size()), "", NAN, NAN});
+  figures.push_back({"latency." + tr + ".lost", "count", static_cast<double>(lost), "", NAN, NAN});
+  if (layer_sub.counters().rejected != 0) {
+    std::fprintf(stderr, "bench_lcm: %llu messages rejected by validation\n",
+                 static_cast<unsigned long long>(layer_sub.counters().rejected));
+    ok = false;
+  }
+
+  std::printf("bench_lcm: transport %s (%s); telemetry set = 4 x joint_state_t + loop_stats_t per tick; "
+              "latency between two threads, one lcm_t each\n",
+              tr.c_str(), url);
+  bench::print_figures(figures);
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir, ec);
+  if (!bench::write_figures(out_dir + "/lcm.json", figures)) return 1;
+  if (count_allocations && allocations != 0) {
+    std::fprintf(stderr, "bench_lcm: %llu allocations in the telemetry publish path\n",
+                 static_cast<unsigned long long>(allocations));
+    return 1;
+  }
+  return ok ? 0 : 1;
+}
