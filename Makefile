@@ -103,6 +103,7 @@ test: check-deps
 	@tools/run_tests.sh $(BUILD)
 
 bench: check-deps
+	@tools/install_bench_deps.sh
 	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(BENCH_BINS)
 	@BUILD=$(BUILD) tools/run_benchmarks.sh $(BUILD)
 

@@ -4,7 +4,7 @@
 #
 # The PyPI wheel `pin` puts Pinocchio's C++ headers and prebuilt libraries under
 # <site-packages>/cmeel.prefix (boost included, Eigen not: Debian's is used, as everywhere else).
-# The benchmark uses the header-only algorithms, compiled here with the project's flags, and loads
+# The benchmark uses the header-only algorithms, compiled into it (-O3 -DNDEBUG, below), and loads
 # the wheel's libpinocchio_parsers.so at run time (dlopen) for Pinocchio's own URDF parser.
 #
 # Defines:
@@ -28,6 +28,12 @@ endif
 endif
 
 PINOCCHIO_FOUND := $(if $(PINOCCHIO_PREFIX),1,)
+# Sanitizer builds time the project alone: Pinocchio's templates under -fsanitize=address,undefined
+# took over 20 minutes and 12 GB of memory to compile here (and sanitizers refuse the
+# dlopen(RTLD_DEEPBIND) that loads Pinocchio's URDF parser).
+ifneq ($(SAN),)
+PINOCCHIO_FOUND :=
+endif
 
 BENCH_MODEL_OBJ := $(BUILD)/obj/test/bench/bench_model.cpp.o
 BENCH_MODEL_BIN := $(BUILD)/benchbin/bench_model
@@ -42,21 +48,25 @@ PINOCCHIO_CXXFLAGS := -DSUTURE_HAVE_PINOCCHIO -DSUTURE_PINOCCHIO_LIBDIR=\"$(PINO
   -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \
   -isystem $(PINOCCHIO_PREFIX)/include \
   $(patsubst -I%,-isystem %,$(shell pkg-config --cflags-only-I eigen3 2>/dev/null))
-# Sanitizers refuse dlopen(RTLD_DEEPBIND); such builds build Pinocchio's model programmatically.
-ifneq ($(SAN),)
-PINOCCHIO_CXXFLAGS += -DSUTURE_PINOCCHIO_NO_DLOPEN
+# The reference is Pinocchio as its release build compiles it (CMake Release: -O3 -DNDEBUG):
+# at the project's -O2 with Eigen's assertions on, Pinocchio ran 1.1-2.7x slower (Eigen's
+# run-time checks on its dynamic-size blocks; its templates inlined less), which would flatter
+# the project.
+# Only this object gets these flags; the project's code keeps the Makefile's.
+ifneq ($(DEBUG),1)
+PINOCCHIO_CXXFLAGS += -O3 -DNDEBUG -DSUTURE_PINOCCHIO_OPT='"-O3 -DNDEBUG"'
 endif
 $(BENCH_MODEL_OBJ): CXXFLAGS += $(PINOCCHIO_CXXFLAGS)
 $(BENCH_MODEL_BIN): LDLIBS += -ldl
 endif
 
-# Rebuild bench_model's object when Pinocchio appears, disappears or moves: the object depends on
-# a stamp that is rewritten only when these flags change.
+# Rebuild bench_model's object when Pinocchio appears, disappears or moves, or this file changes:
+# the object depends on a stamp that is rewritten only when its inputs change.
 PINOCCHIO_STAMP := $(BUILD)/obj/test/bench/pinocchio.flags
-$(BENCH_MODEL_OBJ): $(PINOCCHIO_STAMP)
+$(BENCH_MODEL_OBJ): $(PINOCCHIO_STAMP) test/bench/pinocchio.mk
 $(PINOCCHIO_STAMP): pinocchio-force
 	@mkdir -p $(dir $@)
-	@echo '$(PINOCCHIO_FOUND) $(PINOCCHIO_CXXFLAGS)' | cmp -s - $@ || \
-	  echo '$(PINOCCHIO_FOUND) $(PINOCCHIO_CXXFLAGS)' > $@
+	@echo '$(PINOCCHIO_FOUND) $(PINOCCHIO_PREFIX) $(SAN) $(DEBUG)' | cmp -s - $@ || \
+	  echo '$(PINOCCHIO_FOUND) $(PINOCCHIO_PREFIX) $(SAN) $(DEBUG)' > $@
 .PHONY: pinocchio-force
 pinocchio-force:
