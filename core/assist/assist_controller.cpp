@@ -201,6 +201,21 @@ void slave_position(AssistController& c, int pair, const Vec6* twist_world, doub
   }
 }
 
+// The jaw rate the slave IK integrates. A telemanipulated jaw follows its target (the gripper,
+// rate limited by the paradigm): the IK clamps the rate to the jaw's velocity limit, so
+// integrating the paradigm's rate alone would leave the set-point behind the target for good
+// whenever the gripper moves faster than the jaw may (a quick squeeze left PSM2's jaw 0.2 rad
+// open, above the grasp threshold). The other paradigms hold the jaw (rate 0): their set-point
+// stays where it is, which keeps the squeeze on a grasped needle.
+double slave_jaw_rate(const AssistController& c, int pair, const PairCommand& cmd) {
+  const int jaw = c.ik[pair].jaw_joint;
+  if (c.running[pair] != ParadigmKind::kTelemanipulation || jaw < 0 || !c.ik[pair].initialized || c.dt <= 0.0 ||
+      cmd.slave_hold) {
+    return cmd.jaw_rate;
+  }
+  return (cmd.jaw_target - c.ik[pair].setpoint[jaw]) / c.dt;
+}
+
 // Before the first engage, the masters' handle orientation is taken as aligned with the slaves'
 // tool tips (the operator starts with the handles matching the instruments, as on the dVRK).
 void align_handles(AssistController& c) {
@@ -389,7 +404,7 @@ bool assist_tick(void* context, const hal_input_frame& in, hal_output_frame& out
       return true;
     }
     master_effort(c, pair, &cmd, master_out);
-    slave_position(c, pair, cmd.slave_hold ? nullptr : &cmd.slave_twist, cmd.jaw_rate, slave_out);
+    slave_position(c, pair, cmd.slave_hold ? nullptr : &cmd.slave_twist, slave_jaw_rate(c, pair, cmd), slave_out);
     if (phase_pair) {
       c.status.sigma = cmd.sigma;
       c.status.stiffness = c.stiffness[pair].k;

@@ -130,7 +130,7 @@ struct SharedVfMemory {
   SigmaFilter filter;                // sigma_f
   Pose master_reference;             // x_md, integrated from eq. (6)
   Pose master_at_engage;
-  Pose slave_at_engage;              // the slave position follows the master from here (eq. 10)
+  Pose needle_tip_at_engage;         // the needle tip's position follows the master from here (eq. 10)
   double jaw_hold = 0.0;
 };
 

@@ -21,7 +21,7 @@ void shared_vf_engage(const SharedVfParams& params, const StitchPlan& plan, cons
   memory->filter.reset(memory->sigma_bar);
   memory->master_reference = state.master;
   memory->master_at_engage = state.master;
-  memory->slave_at_engage = state.slave_tip;
+  memory->needle_tip_at_engage = state.needle_tip;
   memory->jaw_hold = state.jaw;
 }
 
@@ -41,26 +41,30 @@ PairCommand shared_vf_step(const SharedVfParams& params, const StitchPlan& plan,
   cmd.sigma_rate = rate;
   cmd.finished = sigma_f >= params.finish_sigma;
 
-  // Eq. (6): the path twist at the needle tip, carried to the tool tip, scaled back to the master.
+  // Eqs. (6) and (10) read with the needle tip, not the tool tip, as the point the master moves.
+  // The master reference follows the tip path scaled by 1/s; the slave turns about the needle
+  // tip with the path's angular velocity while the master translates the tip. Turning about the
+  // tool tip instead would swing the needle tip and feed back into sigma_bar (with the grasp more
+  // than 90 deg from the tip the loop gain exceeds one and sigma runs away).
   const Vec6 tip = rotate_twist(plan.frame.R, plan.path.tip_twist(sigma_f, rate));
-  const Vec6 tool = transfer_twist(tip, state.needle_tip.p, state.slave_tip.p);
   Vec6 v_md;
-  v_md.head<3>() = R.transpose() * tool.head<3>() / s;
-  v_md.tail<3>() = R.transpose() * tool.tail<3>();
+  v_md.head<3>() = R.transpose() * tip.head<3>() / s;
+  v_md.tail<3>() = R.transpose() * tip.tail<3>();
   memory->master_reference = integrate_pose(memory->master_reference, v_md, state.dt);
   cmd.master_reference = memory->master_reference;
   cmd.master_reference_twist = v_md;
   cmd.fixture_stiffness = state.fixture_stiffness;
 
-  // Eq. (10): position from the master (incremental, servoed), orientation from the path.
-  const Vec3 p_ref = memory->slave_at_engage.p + s * (R * (state.master.p - memory->master_at_engage.p));
-  const Vec3 p_error = p_ref - state.slave_tip.p;
+  const Vec3 p_ref = memory->needle_tip_at_engage.p + s * (R * (state.master.p - memory->master_at_engage.p));
+  const Vec3 p_error = p_ref - state.needle_tip.p;
   const Mat3 R_planned = plan.frame.R * plan.path.tip_pose(sigma_f).R;
   const Vec3 r_error = rotation_error(R_planned, state.needle_tip.R);
   cmd.tracking_error = p_error.norm();
   cmd.tracking_error_angle = r_error.norm();
-  cmd.slave_twist.head<3>() = s * (R * state.master_twist.head<3>()) + params.position_gain * p_error;
-  cmd.slave_twist.tail<3>() = R * v_md.tail<3>() + params.orientation_gain * r_error;
+  Vec6 needle_twist;
+  needle_twist.head<3>() = s * (R * state.master_twist.head<3>()) + params.position_gain * p_error;
+  needle_twist.tail<3>() = tip.tail<3>() + params.orientation_gain * r_error;
+  cmd.slave_twist = transfer_twist(needle_twist, state.needle_tip.p, state.slave_tip.p);
   return cmd;
 }
 

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <memory>
+#include <string>
 
 #include "core/assist/assist_controller.h"
 #include "core/config/config.h"
@@ -13,108 +14,31 @@
 #include "core/model/kinematics.h"
 #include "sim_hal/sim_backend.h"
 #include "test/support/alloc_counter.h"
+#include "test/support/assist_rig.h"
 
 using namespace suture;
 
+using test_support::AssistRig;
+using test_support::kMs;
+using test_support::marks_selection;
+
 namespace {
 
-constexpr int64_t kMs = 1000000;
-
-struct Rig {
-  Config config;
-  ArmSet arms;
-  AssistController assist;
-  ControlLoop loop;
-  sim::SimBackend* sim = nullptr;
-  hal_backend* handle = nullptr;
-
-  ~Rig() {
-    if (handle) sim_hal_methods.close(handle);
-  }
-
-  void open(ParadigmKind insertion) {
-    ConfigErrors errors;
-    ASSERT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors));
-    std::string error;
-    ASSERT_TRUE(load_arm_set(config, &arms, &error)) << error;
-    sim::SimBackendConfig sim_config = sim::sim_backend_config_from(config);
-    sim_config.with_world = true;
-    hal_error hal_err{};
-    ASSERT_EQ(sim_hal_methods.open(&sim_config, &handle, &hal_err), 0) << hal_err.message;
-    sim = sim::sim_backend(handle);
-    AssistSettings settings;
-    settings.insertion_paradigm = insertion;
-    ASSERT_TRUE(assist_init(assist, &arms, settings, 1.0 / config.loop.rate_hz, &error)) << error;
-    LoopSettings loop_settings;
-    loop_settings.rate_hz = config.loop.rate_hz;
-    LoopCallbacks callbacks;
-    callbacks.context = &assist;
-    callbacks.controller = assist_tick;
-    ASSERT_TRUE(loop.start(hal_handle{&sim_hal_methods, handle}, loop_settings, callbacks));
-  }
-
-  int64_t now() const { return sim->now_ns(); }
-  void run_ms(int ms) { loop.run(static_cast<uint64_t>(ms)); }
-
-  // One gripper squeeze, as a person types a password character.
-  void squeeze(sim::Hand hand) {
-    sim->scripted_operator().set_gripper(hand, 0.0);
-    run_ms(150);
-    sim->scripted_operator().set_gripper(hand, 0.8);
-    run_ms(150);
-  }
-  void type(const char* password) {
-    for (const char* c = password; *c; ++c) squeeze(*c == 'R' ? sim::Hand::kRight : sim::Hand::kLeft);
-  }
-  void coag(bool down) {
-    if (down) sim->scripted_operator().press(sim::Pedal::kCoag);
-    else sim->scripted_operator().release(sim::Pedal::kCoag);
-    run_ms(5);
-  }
-
-  Pose tip_world(int arm) { return assist.reading[arm].tip; }
-};
-
-StitchSelection marks_selection(const sim::World& world) {
-  StitchSelection s;
-  s.insertion_point = world.tissue().insertion_mark_world;
-  s.extraction_point = world.tissue().extraction_mark_world;
-  s.insertion_finger = s.extraction_finger = Vec3(0.0, 0.0, -1.0);
-  return s;
+void place_psm1_at_path_start(AssistRig& rig, const StitchSelection& selection) {
+  std::string error;
+  ASSERT_TRUE(test_support::place_psm1_at_path_start(rig, selection, &error)) << error;
 }
 
-// Puts PSM1 where its needle (the controller's belief of the default grasp) starts the path,
-// on the IK branch that has the wrist mid-range at the middle of the path (solved there first),
-// so the whole sweep stays inside the wrist's limits.
-void place_psm1_at_path_start(Rig& rig, const StitchSelection& selection) {
-  AssistController& c = rig.assist;
-  StitchFrame frame;
-  ASSERT_EQ(make_stitch_frame(selection, c.settings.stitch, &frame), StitchRejection::kNone);
-  NeedlePath path;
-  path.radius = frame.radius;
-  path.base_angle = frame.base_angle;
-  path.insertion_angle = c.settings.insertion_angle;
-  path.extraction_angle = c.settings.extraction_angle;
-  const Pose jaw_in_needle_tip = (c.needle_grasp[0].needle_in_tip * needle_tip_in_needle(c.needle_grasp[0].radius_m)).inverse();
-  const int psm = static_cast<int>(ArmId::kPSM1);
-  JointVector q = JointVector::Zero(rig.arms.model[psm].dof);
-  q[2] = 0.12;
-  IkSettings ik;
-  ik.joints = 6;
-  for (double sigma : {0.5, 0.0}) {
-    const Pose jaw_world = frame.frame * path.tip_pose(sigma) * jaw_in_needle_tip;
-    const Pose target = rig.arms.base_in_world[psm].inverse() * jaw_world;
-    const IkResult r = solve_frame_pose(rig.arms.model[psm], rig.arms.workspace[psm], rig.arms.tip_frame[psm], target, ik, q);
-    ASSERT_TRUE(r.converged) << "sigma " << sigma << ": " << r.position_error << " m, " << r.angle_error << " rad";
-  }
-  rig.sim->set_arm_state(psm, q, JointVector::Zero(q.size()));
+void open(AssistRig& rig, ParadigmKind insertion) {
+  std::string error;
+  ASSERT_TRUE(rig.open(insertion, &error)) << error;
 }
 
 }  // namespace
 
 TEST(AssistOnSim, PasswordsArmModesAndCoagRunsThem) {
-  Rig rig;
-  rig.open(ParadigmKind::kSupervised);
+  AssistRig rig;
+  open(rig, ParadigmKind::kSupervised);
   rig.sim->scripted_operator().set_gripper(sim::Hand::kRight, 0.8);
   rig.sim->scripted_operator().set_gripper(sim::Hand::kLeft, 0.8);
   rig.run_ms(300);
@@ -134,8 +58,8 @@ TEST(AssistOnSim, PasswordsArmModesAndCoagRunsThem) {
 }
 
 TEST(AssistOnSim, TelemanipulationScalesTheMasterMotion) {
-  Rig rig;
-  rig.open(ParadigmKind::kSupervised);
+  AssistRig rig;
+  open(rig, ParadigmKind::kSupervised);
   rig.sim->scripted_operator().set_gripper(sim::Hand::kRight, 0.8);
   rig.sim->scripted_operator().set_gripper(sim::Hand::kLeft, 0.8);
   rig.sim->scripted_operator().grab_handle(sim::Hand::kRight);
@@ -157,8 +81,8 @@ TEST(AssistOnSim, TelemanipulationScalesTheMasterMotion) {
 }
 
 TEST(AssistOnSim, SupervisedInsertionDrivesTheSimulatedNeedleAlongThePlannedCircle) {
-  Rig rig;
-  rig.open(ParadigmKind::kSupervised);
+  AssistRig rig;
+  open(rig, ParadigmKind::kSupervised);
   sim::World& world = *rig.sim->world();
   const StitchSelection selection = marks_selection(world);
   place_psm1_at_path_start(rig, selection);
@@ -197,8 +121,8 @@ TEST(AssistOnSim, SupervisedInsertionDrivesTheSimulatedNeedleAlongThePlannedCirc
 }
 
 TEST(AssistOnSim, AnAxisFaultPutsEveryArmInTheSafeStateAndResetNeedsItCleared) {
-  Rig rig;
-  rig.open(ParadigmKind::kSupervised);
+  AssistRig rig;
+  open(rig, ParadigmKind::kSupervised);
   rig.sim->scripted_operator().set_gripper(sim::Hand::kRight, 0.8);
   rig.sim->scripted_operator().set_gripper(sim::Hand::kLeft, 0.8);
   rig.run_ms(200);

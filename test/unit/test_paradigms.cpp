@@ -508,8 +508,8 @@ TEST(SharedVf, ClosestPointSigmaTracksATipMovedAlongTheCircle) {
 }
 
 // The master reference of eq. (6), integrated while the needle (and the tool holding it) moves
-// rigidly along the path from sigma_a to sigma_b: its displacement is 1/s times the tool-tip
-// path displacement mapped back by R_m^p (the tool tip rides with the needle frame).
+// rigidly along the path from sigma_a to sigma_b: its displacement is 1/s times the needle-tip
+// path displacement mapped back by R_m^p (the master drives the needle tip, eq. 10).
 void check_master_reference(const Pose& grasp, double filter_gain, int n, double tolerance) {
   PathRig rig(0.2);
   rig.scene.grasp = grasp;
@@ -531,9 +531,9 @@ void check_master_reference(const Pose& grasp, double filter_gain, int n, double
   EXPECT_NEAR(cmd.sigma, 0.7, 1e-6);
   const Mat3& R = rig.scene.master_to_slave;
   const double s = params.scale;
-  const Vec3 tool_a = rig.scene.tool_for_tip(rig.scene.planned_tip(0.2)).p;
-  const Vec3 tool_b = rig.scene.tool_for_tip(rig.scene.planned_tip(0.7)).p;
-  const Vec3 expected = R.transpose() * (tool_b - tool_a) / s;
+  const Vec3 tip_a = rig.scene.planned_tip(0.2).p;
+  const Vec3 tip_b = rig.scene.planned_tip(0.7).p;
+  const Vec3 expected = R.transpose() * (tip_b - tip_a) / s;
   EXPECT_GT(expected.norm(), 0.01);
   const double relative = (cmd.master_reference.p - master0.p - expected).norm() / expected.norm();
   EXPECT_LT(relative, tolerance) << "k_f " << filter_gain << ", " << n << " ticks";
@@ -562,43 +562,67 @@ TEST(SharedVf, MasterReferenceWithTheToolAtTheTipIsThePathDisplacement) {
   EXPECT_NEAR((chord_world - (scene.planned_tip(0.7).p - scene.planned_tip(0.2).p)).norm(), 0.0, 1e-15);
 }
 
-TEST(SharedVf, SlavePositionFollowsTheMasterAndOrientationFollowsThePath) {
+TEST(SharedVf, NeedleTipPositionFollowsTheMasterAndOrientationFollowsThePath) {
   PathRig rig(0.1);
   // Start 5 degrees off the path's orientation, turned about the tool tip.
   rig.state.slave_tip.R = rot(Vec3(0.3, 0.9, -0.2), 5.0 * kDegree) * rig.state.slave_tip.R;
   rig.state.needle_tip = rig.state.slave_tip * rig.scene.grasp;
+  const double start_offset = (rig.state.needle_tip.p - rig.scene.planned_tip(0.1).p).norm();
   SharedVfParams params;
   SharedVfMemory memory;
   shared_vf_reset(&memory);
   shared_vf_engage(params, rig.scene.plan, rig.state, &memory);
-  const Pose master0 = rig.state.master, slave0 = rig.state.slave_tip;
+  const Pose master0 = rig.state.master, needle0 = rig.state.needle_tip;
   const Mat3& R = rig.scene.master_to_slave;
   const double s = params.scale;
-  // The operator moves the master so that the tool tip would travel the ideal path 0.1 -> 0.8.
-  auto ideal_tool = [&](double sigma) { return rig.scene.tool_for_tip(rig.scene.planned_tip(sigma)); };
-  const Vec3 tool_a = ideal_tool(0.1).p;
+  // The operator moves the master so that the needle tip would travel the ideal path 0.1 -> 0.8,
+  // starting from where the (mis-oriented) needle tip is.
+  const Vec3 tip_a = rig.scene.planned_tip(0.1).p;
+  auto master_for = [&](double sigma) {
+    return Vec3(master0.p + R.transpose() * (rig.scene.planned_tip(sigma).p - tip_a) / s);
+  };
   const int n = 3000;
   PairCommand cmd;
   double worst_position = 0.0;
   for (int k = 1; k <= n + 1500; ++k) {
     const double sigma = 0.1 + 0.7 * smoothstep(std::min(1.0, double(k) / n));
     const double sigma_next = 0.1 + 0.7 * smoothstep(std::min(1.0, double(k + 1) / n));
-    const Vec3 pm = master0.p + R.transpose() * (ideal_tool(sigma).p - tool_a) / s;
-    const Vec3 pm_next = master0.p + R.transpose() * (ideal_tool(sigma_next).p - tool_a) / s;
+    const Vec3 pm = master_for(sigma), pm_next = master_for(sigma_next);
     rig.state.master.p = pm;
     rig.state.master_twist.head<3>() = (pm_next - pm) / kDt;
     rig.state.master.R = rot(Vec3(1, 0, 0), 0.3 * std::sin(k * kDt)) * master0.R;  // free: ignored
     cmd = shared_vf_step(params, rig.scene.plan, rig.state, &memory);
     rig.apply(cmd);
-    // Eq. (10): the tool-tip position is s R (p_m - p_m0) from its engage position.
-    worst_position = std::max(worst_position, (rig.state.slave_tip.p - slave0.p - s * R * (pm_next - master0.p)).norm());
+    // Eq. (10) at the needle tip: its position is s R (p_m - p_m0) from its engage position,
+    // whatever the orientation correction does (the slave turns about the needle tip).
+    worst_position = std::max(worst_position, (rig.state.needle_tip.p - needle0.p - s * R * (pm_next - master0.p)).norm());
   }
   EXPECT_LT(worst_position, 1e-7);
-  EXPECT_NEAR(cmd.sigma, 0.8, 1e-4);
+  EXPECT_NEAR(cmd.sigma, 0.8, 2e-3);
   const Mat3 planned = rig.scene.plan.frame.R * rig.scene.plan.path.tip_pose(cmd.sigma).R;
-  EXPECT_LT(angle_between(rig.state.needle_tip.R, planned), 1e-5);
-  EXPECT_LT(rig.scene.circle_distance(rig.state.needle_tip.p), 1e-5);
-  EXPECT_LT(cmd.tracking_error_angle, 1e-5);
+  EXPECT_LT(angle_between(rig.state.needle_tip.R, planned), 1e-4);
+  // The master moves the tip along the path translated by the start's offset: no farther than that.
+  EXPECT_GT(start_offset, 1e-4);
+  EXPECT_LT(rig.scene.circle_distance(rig.state.needle_tip.p), start_offset + 1e-5);
+  EXPECT_LT(cmd.tracking_error_angle, 1e-4);
+}
+
+TEST(SharedVf, AHeldMasterHoldsSigmaWhenTheGraspIsFarFromTheTip) {
+  // The runaway the tool-tip reading of eq. (10) had: the needle turning about the tool tip
+  // moved the needle tip and sigma_bar with it. Turning about the needle tip, a still master
+  // leaves sigma where it is.
+  PathRig rig(0.3);
+  SharedVfParams params;
+  SharedVfMemory memory;
+  shared_vf_reset(&memory);
+  shared_vf_engage(params, rig.scene.plan, rig.state, &memory);
+  PairCommand cmd;
+  for (int k = 0; k < 3000; ++k) {
+    rig.state.master_twist.setZero();
+    cmd = shared_vf_step(params, rig.scene.plan, rig.state, &memory);
+    rig.apply(cmd);
+  }
+  EXPECT_NEAR(cmd.sigma, 0.3, 1e-3);
 }
 
 // ---------------------------------------------------------------- shared mapping

@@ -1,0 +1,424 @@
+// The assistive controller's whole tick (assist_tick: estimation of the four arms, slave force,
+// console events and password FSM, the active paradigm, stitch adaptation, master impedance of
+// both MTMs, slave IK of both PSMs, safety checks, metrics), in each paradigm, without the
+// simulation.
+//
+// 1. Record: for each paradigm, a simulated insertion (test/support/assist_rig.h, the scripted
+//    operator doing what test_assist_paradigms_on_sim does) from the tick before the coag pedal
+//    goes down; the loop's telemetry hook copies every input frame into a preallocated array,
+//    and the controller is copied just before the first recorded tick.
+// 2. Replay: the copy is restored into a separate controller and the frames are fed to
+//    assist_tick; only assist_tick is timed (steady_clock around each call). Several passes.
+//    Allocations are counted over the replay (must be 0).
+// 3. Parts: one more pass times, per tick, the main blocks on scratch copies of their state
+//    with this tick's inputs (the previous tick's command for the reference-dependent ones):
+//    estimation (FK, Jacobian, momentum observer, J^-T of the four arms), master impedance (both
+//    MTMs), slave IK (both PSMs) and the paradigm step (engaged pairs); "other" is the same tick's
+//    assist_tick minus those (FSM, console events, force fusion, adaptation, plans, metrics).
+//
+// Figures (DIR/tick.json): tick.<paradigm>.median / .p99 and tick.all.median / .p99 in ns against
+// the goal (10 us median, 25 us p99) (wall clock); tick.all.cpu_mean, the thread CPU time per tick
+// (unaffected by preemption on a loaded machine) as a mean over the timed passes and as median and
+// p99 of a separate pass timed per tick; tick.all.best_of_passes.*, each tick's fastest of the
+// passes (filters preemption); parts as medians (no reference); allocations.
+// Exit 1 if anything allocates in the replay or a run could not be set up.
+#include <time.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/assist/assist_controller.h"
+#include "core/estimation/momentum_observer.h"
+#include "core/model/dynamics.h"
+#include "core/model/kinematics.h"
+#include "test/bench/bench_report.h"
+#include "test/support/alloc_counter.h"
+#include "test/support/assist_rig.h"
+
+using namespace suture;
+using test_support::AssistRig;
+
+namespace {
+
+constexpr int kFrames = 3000;   // 3 s of each paradigm
+constexpr int kPasses = 5;      // timed replays of each recording
+constexpr double kGoalMedianNs = 10000.0;
+constexpr double kGoalP99Ns = 25000.0;
+
+const ParadigmKind kKinds[] = {ParadigmKind::kTelemanipulation, ParadigmKind::kSupervised,
+                               ParadigmKind::kSharedVirtualFixture, ParadigmKind::kSharedMapping};
+constexpr int kKindCount = 4;
+
+struct Recording {
+  ParadigmKind kind = ParadigmKind::kTelemanipulation;
+  std::unique_ptr<AssistRig> rig;              // keeps the arms the controller points to
+  std::unique_ptr<AssistController> snapshot;  // the controller before the first recorded tick
+  std::vector<hal_input_frame> frames;
+  double live_sigma = 0.0;                     // status.sigma after the recorded run
+  FsmState live_state = FsmState::kTeleopIdle;
+};
+
+// The scripted operator of test_assist_paradigms_on_sim for one paradigm's insertion, recorded.
+bool record(ParadigmKind kind, Recording* rec, std::string* error) {
+  rec->kind = kind;
+  rec->rig = std::make_unique<AssistRig>();
+  AssistRig& rig = *rec->rig;
+  AssistSettings settings;
+  settings.insertion_paradigm = kind;
+  if (!rig.open(settings, error)) return false;
+  if (!test_support::place_psm1_at_path_start(rig, test_support::marks_selection(rig.world()), error)) return false;
+  if (!test_support::select_marks_stitch(rig, error)) return false;
+  if (kind == ParadigmKind::kTelemanipulation) {
+    rig.squeeze(sim::Hand::kRight);
+    rig.op().set_gripper(sim::Hand::kRight, 0.0);  // the second R held: PSM1 keeps the needle
+    rig.run_ms(150);
+  } else {
+    rig.type("RR");
+  }
+  if (rig.assist.fsm.state != FsmState::kInsertionArmed) {
+    *error = "insertion not armed";
+    return false;
+  }
+  const Pose handle0 = rig.sim->arm(0).tip_pose_world();
+  sim::HandImpedance relaxed;
+  relaxed.linear_stiffness = 0.0;
+  relaxed.linear_damping = kind == ParadigmKind::kSharedVirtualFixture ? 20.0 : 2.0;
+  if (kind == ParadigmKind::kSharedVirtualFixture || kind == ParadigmKind::kSharedMapping) {
+    rig.op().hold_handle_at(sim::Hand::kRight, handle0, relaxed);
+  } else {
+    rig.op().hold_handle_at(sim::Hand::kRight, handle0);
+  }
+  rig.run_ms(1);
+
+  rec->frames.resize(kFrames);
+  rec->snapshot = std::make_unique<AssistController>(rig.assist);
+  rig.record = rec->frames.data();
+  rig.record_capacity = rec->frames.size();
+  rig.recorded = 0;
+  rig.op().press(sim::Pedal::kCoag);
+  rig.run_ms(5);
+  if (rig.assist.fsm.state != FsmState::kInsertionActive) {
+    *error = std::string("insertion did not start: ") + fsm_state_name(rig.assist.fsm.state);
+    return false;
+  }
+  const StitchPlan plan = rig.assist.plan[0];
+  if (kind == ParadigmKind::kSharedMapping) {
+    Pose rolled = handle0;
+    rolled.R = handle0.R * Eigen::AngleAxisd(1.05 * plan.path.sweep(), Vec3::UnitZ()).toRotationMatrix();
+    rig.op().move_hand_to(sim::Hand::kRight, rolled, 2.5);
+  } else if (kind == ParadigmKind::kTelemanipulation) {
+    const Vec3 tangent = (plan.frame.R * plan.path.tip_position_derivative(0.0)).normalized();
+    const Vec3 normal = (plan.frame.R * plan.path.tip_twist(0.0, 1.0).tail<3>()).normalized();
+    Pose pushed = handle0;
+    pushed.p += tangent * 0.006 / settings.paradigms.telemanipulation.scale;
+    rig.op().move_hand_to(sim::Hand::kRight, pushed, 1.0);
+    Pose turned = pushed;
+    turned.R = Eigen::AngleAxisd(plan.path.sweep(), normal).toRotationMatrix() * handle0.R;
+    rig.op().move_hand_to(sim::Hand::kRight, turned, 1.8, rig.now() + 1100 * test_support::kMs);
+  }
+  while (rig.recorded < rig.record_capacity) {
+    if (kind == ParadigmKind::kSharedVirtualFixture) {
+      Vec3 direction = rig.assist.command[0].master_reference_twist.head<3>();
+      if (direction.norm() < 1e-4) direction = plan.frame.R * plan.path.tip_position_derivative(rig.assist.status.sigma);
+      rig.op().apply_hand_wrench(sim::Hand::kRight, direction.normalized(), Vec3::Zero());
+    }
+    rig.run_ms(1);
+  }
+  rig.record = nullptr;
+  rec->live_sigma = rig.assist.status.sigma;
+  rec->live_state = rig.assist.fsm.state;
+  if (rig.loop.faults() != 0 || rig.assist.status.faults != 0) {
+    *error = "the recorded run faulted";
+    return false;
+  }
+  return true;
+}
+
+// ---- the parts, as read_arm / master_effort / slave_position / the paradigm step do them ----
+
+// The estimation's own breakdown, summed over the four arms of one tick.
+struct EstimationSplit {
+  double kinematics = 0.0;  // forward kinematics, tip Jacobian to world
+  double mass = 0.0;        // M(q)
+  double coriolis = 0.0;    // C(q, qd)
+  double gravity = 0.0;     // g(q)
+  double wrench = 0.0;      // residual update, damped J^-T
+};
+
+void estimate_arm(AssistController& c, int a, const hal_arm_input& in, MomentumObserver& observer, Vec6* wrench,
+                  EstimationSplit* split) {
+  const RobotModel& model = c.arms->model[a];
+  ModelWorkspace& ws = c.arms->workspace[a];
+  double t0 = bench::now_ns();
+  JointVector q(model.dof), qd(model.dof), tau(model.dof);
+  for (int i = 0; i < model.dof; ++i) {
+    q[i] = in.position[i];
+    qd[i] = in.velocity[i];
+    tau[i] = in.effort[i] - model.damping[i] * qd[i] - model.friction[i] * std::tanh(qd[i] / 0.01);
+  }
+  forward_kinematics(model, ws, q);
+  Jacobian J;
+  frame_jacobian(model, ws, c.arms->tip_frame[a], JacobianFrame::kWorld, J);
+  Jacobian Jw(6, model.dof);
+  Jw.topRows<3>() = c.arms->base_in_world[a].R * J.topRows<3>();
+  Jw.bottomRows<3>() = c.arms->base_in_world[a].R * J.bottomRows<3>();
+  double t1 = bench::now_ns();
+  split->kinematics += t1 - t0;
+  // observer_update, term by term.
+  JointMatrix M, C;
+  JointVector g;
+  mass_matrix(model, ws, q, M);
+  t0 = bench::now_ns();
+  split->mass += t0 - t1;
+  coriolis_matrix(model, ws, q, qd, C);
+  t1 = bench::now_ns();
+  split->coriolis += t1 - t0;
+  gravity_torques(model, ws, q, g);
+  t0 = bench::now_ns();
+  split->gravity += t0 - t1;
+  if (!observer.started) {
+    observer.initial_momentum = M * qd;
+    observer.integral = JointVector::Zero(model.dof);
+    observer.residual = JointVector::Zero(model.dof);
+    observer.started = true;
+  } else {
+    observer.integral += (tau + C.transpose() * qd - g + observer.residual) * c.dt;
+    observer.residual = observer.gain * (M * qd - observer.initial_momentum - observer.integral);
+  }
+  *wrench = damped_wrench(Jw, observer.residual, c.settings.wrench_damping);
+  split->wrench += bench::now_ns() - t0;
+}
+
+PairState pair_state_of(const AssistController& c, int pair, const hal_input_frame& in) {
+  PairState s;
+  const ArmReading& m = c.reading[pair];
+  const ArmReading& p = c.reading[pair + 2];
+  s.dt = c.dt;
+  s.master = m.tip;
+  s.master_twist = m.twist;
+  s.master_wrench = -m.wrench;
+  s.gripper = m.q[HAL_MTM_GRIPPER_AXIS];
+  s.clutch = in.console.clutch;
+  s.slave_tip = p.tip;
+  s.jaw = p.q[HAL_PSM_JAW_AXIS];
+  s.needle_tip = needle_tip_world(c.needle_grasp[pair], p.tip);
+  s.fixture_stiffness = c.stiffness[pair].k;
+  return s;
+}
+
+double thread_cpu_ns() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
+
+volatile double g_sink = 0.0;  // keeps the scratch paradigm steps observable
+
+struct PartTimes {
+  std::vector<double> estimation, impedance, ik, paradigm, other;
+  std::vector<double> kinematics, mass, coriolis, gravity, wrench;
+  void reserve(size_t n) {
+    for (std::vector<double>* v : {&kinematics, &mass, &coriolis, &gravity, &wrench, &other}) v->reserve(n);
+    estimation.reserve(n);
+    impedance.reserve(n);
+    ik.reserve(n);
+    paradigm.reserve(n);
+  }
+};
+
+// Times the parts of the tick `in` on scratch copies, then advances `c` with assist_tick.
+void time_parts(AssistController& c, const hal_input_frame& in, hal_output_frame& out, PartTimes* t) {
+  static MomentumObserver observers[kArmCount];
+  static ImpedanceController impedance[kPairCount];
+  static SlaveIk ik[kPairCount];
+  static ParadigmMemory memory[kPairCount];
+  for (int a = 0; a < kArmCount; ++a) observers[a] = c.observer[a];
+  Vec6 wrench;
+  EstimationSplit split;
+  double t0 = bench::now_ns();
+  for (int a = 0; a < kArmCount; ++a) estimate_arm(c, a, in.arm[a], observers[a], &wrench, &split);
+  t->estimation.push_back(bench::now_ns() - t0);
+  t->kinematics.push_back(split.kinematics);
+  t->mass.push_back(split.mass);
+  t->coriolis.push_back(split.coriolis);
+  t->gravity.push_back(split.gravity);
+  t->wrench.push_back(split.wrench);
+
+  // Impedance and IK after the previous tick's reading and command (same cost as this tick's).
+  bool have_reading = c.reading[0].valid && c.reading[1].valid && c.reading[2].valid && c.reading[3].valid;
+  if (have_reading) {
+    for (int p = 0; p < kPairCount; ++p) impedance[p] = c.impedance[p];
+    t0 = bench::now_ns();
+    for (int p = 0; p < kPairCount; ++p) {
+      ImpedanceReference ref;
+      if (c.engaged[p]) ref = impedance_reference(c.command[p], &c.stiffness[p]);
+      ImpedanceOutput result;
+      impedance_step(impedance[p], c.arms->model[p], c.arms->workspace[p], c.reading[p].q, c.reading[p].qd, ref, c.dt,
+                     result);
+    }
+    t->impedance.push_back(bench::now_ns() - t0);
+
+    for (int p = 0; p < kPairCount; ++p) ik[p] = c.ik[p];
+    t0 = bench::now_ns();
+    for (int p = 0; p < kPairCount; ++p) {
+      const int a = p + 2;
+      if (!ik[p].initialized) slave_ik_reset(ik[p], c.reading[a].q);
+      const bool move = c.engaged[p] && !c.command[p].slave_hold;
+      const Vec6 twist = move ? twist_world_to_base(c.arms->base_in_world[a], c.command[p].slave_twist) : Vec6(Vec6::Zero());
+      SlaveIkOutput result;
+      slave_ik_step(ik[p], c.arms->model[a], c.arms->workspace[a], c.reading[a].q, twist, move ? c.command[p].jaw_rate : 0.0,
+                    c.dt, result);
+    }
+    t->ik.push_back(bench::now_ns() - t0);
+
+    for (int p = 0; p < kPairCount; ++p) memory[p] = c.memory[p];
+    const bool extracting = c.fsm.state == FsmState::kExtractionActive;
+    t0 = bench::now_ns();
+    for (int p = 0; p < kPairCount; ++p) {
+      if (!c.engaged[p]) continue;
+      const StitchPlan& plan = c.plan[extracting && p == 1 ? 1 : 0];
+      const PairCommand cmd = paradigm_ops(c.running[p]).step(c.pair_params[p], plan, pair_state_of(c, p, in), &memory[p]);
+      g_sink = g_sink + cmd.sigma;
+    }
+    t->paradigm.push_back(bench::now_ns() - t0);
+  }
+  t0 = bench::now_ns();
+  assist_tick(&c, in, out);
+  const double whole = bench::now_ns() - t0;
+  // The rest of this very tick: FSM, console, force fusion, adaptation, plans, metrics, checks.
+  if (have_reading) {
+    t->other.push_back(whole - t->estimation.back() - t->impedance.back() - t->ik.back() - t->paradigm.back());
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string out_dir = bench::out_dir_from_args(argc, argv);
+  std::vector<Recording> recordings(kKindCount);
+  for (int k = 0; k < kKindCount; ++k) {
+    std::string error;
+    if (!record(kKinds[k], &recordings[k], &error)) {
+      std::fprintf(stderr, "bench_tick: recording %s: %s\n", paradigm_name(kKinds[k]), error.c_str());
+      return 1;
+    }
+  }
+
+  std::vector<bench::Figure> figures;
+  std::vector<double> all;
+  all.reserve(static_cast<size_t>(kKindCount) * kFrames * kPasses);
+  uint64_t allocations = 0;
+  bool deterministic = true;
+  double cpu_ns = 0.0, cpu_ticks = 0.0;
+  std::vector<double> cpu_tick_ns, best_of_passes;
+  best_of_passes.reserve(static_cast<size_t>(kKindCount) * kFrames);
+  cpu_tick_ns.reserve(static_cast<size_t>(kKindCount) * kFrames);
+  auto work = std::make_unique<AssistController>();
+  static hal_output_frame out;
+  PartTimes parts_all;
+  parts_all.reserve(static_cast<size_t>(kKindCount) * kFrames);
+  for (int k = 0; k < kKindCount; ++k) {
+    Recording& rec = recordings[k];
+    std::vector<double> tick_ns;
+    tick_ns.reserve(static_cast<size_t>(kFrames) * kPasses);
+    // Warm-up pass (caches, branch predictors), then the timed ones.
+    for (int pass = -1; pass < kPasses; ++pass) {
+      *work = *rec.snapshot;
+      const test_support::AllocationScope scope;
+      const double cpu0 = thread_cpu_ns();
+      for (const hal_input_frame& frame : rec.frames) {
+        const double t0 = bench::now_ns();
+        assist_tick(work.get(), frame, out);
+        const double t1 = bench::now_ns();
+        if (pass >= 0) tick_ns.push_back(t1 - t0);
+      }
+      if (pass >= 0) {
+        cpu_ns += thread_cpu_ns() - cpu0;
+        cpu_ticks += static_cast<double>(rec.frames.size());
+      }
+      allocations += scope.allocations();
+      if (work->status.sigma != rec.live_sigma || work->fsm.state != rec.live_state) deterministic = false;
+    }
+    // Thread CPU time of each tick (a system call each side: a diagnostic pass, not the figure).
+    *work = *rec.snapshot;
+    for (const hal_input_frame& frame : rec.frames) {
+      const double c0 = thread_cpu_ns();
+      assist_tick(work.get(), frame, out);
+      cpu_tick_ns.push_back(thread_cpu_ns() - c0);
+    }
+    // Parts.
+    PartTimes parts;
+    parts.reserve(kFrames);
+    *work = *rec.snapshot;
+    for (const hal_input_frame& frame : rec.frames) time_parts(*work, frame, out, &parts);
+    for (double x : parts.estimation) parts_all.estimation.push_back(x);
+    for (double x : parts.impedance) parts_all.impedance.push_back(x);
+    for (double x : parts.ik) parts_all.ik.push_back(x);
+    for (double x : parts.paradigm) parts_all.paradigm.push_back(x);
+    for (double x : parts.other) parts_all.other.push_back(x);
+    for (double x : parts.kinematics) parts_all.kinematics.push_back(x);
+    for (double x : parts.mass) parts_all.mass.push_back(x);
+    for (double x : parts.coriolis) parts_all.coriolis.push_back(x);
+    for (double x : parts.gravity) parts_all.gravity.push_back(x);
+    for (double x : parts.wrench) parts_all.wrench.push_back(x);
+
+    // Per tick, the fastest of the passes: a tick slow in every pass is slow by its own work, one
+    // slow in a single pass was preempted (the machine is shared).
+    for (int f = 0; f < kFrames; ++f) {
+      double best = tick_ns[f];
+      for (int pass = 1; pass < kPasses; ++pass) best = std::fmin(best, tick_ns[static_cast<size_t>(pass) * kFrames + f]);
+      best_of_passes.push_back(best);
+    }
+    const std::string name = std::string("tick.") + paradigm_name(rec.kind);
+    const double median = bench::median(tick_ns), p99 = bench::percentile(tick_ns, 99.0);
+    figures.push_back({name + ".median", "ns", median, "goal", kGoalMedianNs, median / kGoalMedianNs});
+    figures.push_back({name + ".p99", "ns", p99, "goal", kGoalP99Ns, p99 / kGoalP99Ns});
+    const double est = bench::median(parts.estimation), imp = bench::median(parts.impedance);
+    const double ikm = bench::median(parts.ik), par = bench::median(parts.paradigm);
+    figures.push_back({name + ".part.estimation.median", "ns", est, "", NAN, NAN});
+    figures.push_back({name + ".part.impedance.median", "ns", imp, "", NAN, NAN});
+    figures.push_back({name + ".part.slave_ik.median", "ns", ikm, "", NAN, NAN});
+    figures.push_back({name + ".part.paradigm.median", "ns", par, "", NAN, NAN});
+    figures.push_back({name + ".part.other.median", "ns", bench::median(parts.other), "", NAN, NAN});
+    for (double x : tick_ns) all.push_back(x);
+  }
+  const double median = bench::median(all), p99 = bench::percentile(all, 99.0);
+  figures.push_back({"tick.all.median", "ns", median, "goal", kGoalMedianNs, median / kGoalMedianNs});
+  figures.push_back({"tick.all.p99", "ns", p99, "goal", kGoalP99Ns, p99 / kGoalP99Ns});
+  figures.push_back({"tick.all.max", "ns", bench::percentile(all, 100.0), "", NAN, NAN});
+  // Thread CPU time per tick (includes the clock reads): what the tick costs when not preempted.
+  figures.push_back({"tick.all.best_of_passes.median", "ns", bench::median(best_of_passes), "", NAN, NAN});
+  figures.push_back({"tick.all.best_of_passes.p99", "ns", bench::percentile(best_of_passes, 99.0), "", NAN, NAN});
+  figures.push_back({"tick.all.cpu_mean", "ns", cpu_ns / cpu_ticks, "", NAN, NAN});
+  figures.push_back({"tick.all.cpu_median", "ns", bench::median(cpu_tick_ns), "", NAN, NAN});
+  figures.push_back({"tick.all.cpu_p99", "ns", bench::percentile(cpu_tick_ns, 99.0), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.median", "ns", bench::median(parts_all.estimation), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.p99", "ns", bench::percentile(parts_all.estimation, 99.0), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.kinematics.median", "ns", bench::median(parts_all.kinematics), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.mass_matrix.median", "ns", bench::median(parts_all.mass), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.coriolis_matrix.median", "ns", bench::median(parts_all.coriolis), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.gravity.median", "ns", bench::median(parts_all.gravity), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.residual_wrench.median", "ns", bench::median(parts_all.wrench), "", NAN, NAN});
+  figures.push_back({"tick.part.impedance.median", "ns", bench::median(parts_all.impedance), "", NAN, NAN});
+  figures.push_back({"tick.part.impedance.p99", "ns", bench::percentile(parts_all.impedance, 99.0), "", NAN, NAN});
+  figures.push_back({"tick.part.slave_ik.median", "ns", bench::median(parts_all.ik), "", NAN, NAN});
+  figures.push_back({"tick.part.slave_ik.p99", "ns", bench::percentile(parts_all.ik, 99.0), "", NAN, NAN});
+  figures.push_back({"tick.part.paradigm.median", "ns", bench::median(parts_all.paradigm), "", NAN, NAN});
+  figures.push_back({"tick.part.paradigm.p99", "ns", bench::percentile(parts_all.paradigm, 99.0), "", NAN, NAN});
+  figures.push_back({"tick.part.other.median", "ns", bench::median(parts_all.other), "", NAN, NAN});
+  figures.push_back({"tick.allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
+
+  std::printf("bench_tick: assist_tick replayed on %d recorded frames per paradigm x %d passes (2 MTMs, 2 PSMs, "
+              "insertion; simulation excluded)%s\n",
+              kFrames, kPasses, deterministic ? "" : " -- WARNING: the replay diverged from the recorded run");
+  bench::print_figures(figures);
+  if (!bench::write_figures(out_dir + "/tick.json", figures)) return 1;
+  if (allocations != 0) {
+    std::fprintf(stderr, "bench_tick: %llu allocations in assist_tick\n", static_cast<unsigned long long>(allocations));
+    return 1;
+  }
+  return 0;
+}
