@@ -140,6 +140,7 @@ void carry_out(AssistController& c, FsmAction action, const hal_input_frame& in)
         }
       }
       c.phase_started[0] = c.phase_started[1] = false;
+      c.phase_finished[0] = c.phase_finished[1] = false;
       c.status.has_stitch = true;
       break;
     case FsmAction::kStartInsertion:
@@ -159,7 +160,9 @@ void carry_out(AssistController& c, FsmAction action, const hal_input_frame& in)
       break;
     case FsmAction::kStopAndHold:
       for (int phase = 0; phase < 2; ++phase) {
-        if (c.phase_started[phase]) c.status.metrics[phase] = meter_result(c.meter[phase], false);
+        if (c.phase_started[phase] && !c.phase_finished[phase]) {
+          c.status.metrics[phase] = meter_result(c.meter[phase], false);
+        }
       }
       disengage_all(c);
       break;
@@ -409,11 +412,14 @@ bool assist_tick(void* context, const hal_input_frame& in, hal_output_frame& out
       c.status.sigma = cmd.sigma;
       c.status.stiffness = c.stiffness[pair].k;
       c.status.paradigm = c.running[pair];
-      record_metrics(c, pair);
-      if (cmd.finished) {
-        const int p = static_cast<int>(phase);
-        c.status.metrics[p] = meter_result(c.meter[p], false);
-        fsm_step(c.fsm, FsmEvent::kPhaseComplete);
+      const int p = static_cast<int>(phase);
+      if (!c.phase_finished[p]) {  // the phase's time and forces end when its path is complete
+        record_metrics(c, pair);
+        if (cmd.finished) {
+          c.phase_finished[p] = true;
+          c.status.metrics[p] = meter_result(c.meter[p], true);
+          fsm_step(c.fsm, FsmEvent::kPhaseComplete);
+        }
       }
     }
   }

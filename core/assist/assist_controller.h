@@ -76,7 +76,9 @@ struct AssistStatus {
   double path_error = 0.0;               // m
   Pose needle_tip;                       // the controller's belief, world
   Pose stitch_frame;                     // adapted stitch frame, world
-  PhaseMetrics metrics[2];               // latest insertion and extraction
+  PhaseMetrics metrics[2];               // latest insertion and extraction; success = the
+                                         // paradigm completed the path (the controller cannot
+                                         // see the needle leave the tissue: the study judges that)
   uint32_t faults = 0;                   // AssistFault bits
 };
 
@@ -114,6 +116,7 @@ struct AssistController {
   SlaveIk ik[kPairCount];
   PhaseMeter meter[2];
   bool phase_started[2] = {};
+  bool phase_finished[2] = {};             // the paradigm reached sigma = 1 in this phase
 
   AssistStatus status;
   uint64_t ticks = 0;

@@ -113,7 +113,12 @@ TEST(AssistOnSim, SupervisedInsertionDrivesTheSimulatedNeedleAlongThePlannedCirc
   EXPECT_TRUE(needle.exited);
   EXPECT_LT((needle.entry_point_world - selection.insertion_point).norm(), 1.5e-3);
   EXPECT_LT((needle.exit_point_world - selection.extraction_point).norm(), 1.5e-3);
-  EXPECT_GT(rig.assist.meter[0].samples, 1000u);
+  // The phase's metrics close when the path is complete: its time is the trapezoid's duration.
+  const PhaseMetrics& m = rig.assist.status.metrics[0];
+  EXPECT_TRUE(m.success);
+  EXPECT_NEAR(m.time_s, rig.assist.settings.paradigms.supervised.law.duration(), 2e-3);
+  EXPECT_EQ(m.samples, static_cast<uint32_t>(std::lround(m.time_s * 1000.0)));
+  EXPECT_LT(m.path_max_m, 1e-3);
   EXPECT_EQ(rig.loop.faults(), 0u);
   if (test_support::allocation_counting_active()) {
     EXPECT_EQ(allocations, 0u);
