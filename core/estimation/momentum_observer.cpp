@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 
 #include "core/model/dynamics.h"
+#include "core/model/momentum.h"
 
 namespace suture {
 
@@ -22,13 +23,10 @@ const JointVector& observer_update(MomentumObserver& obs, const RobotModel& mode
     observer_reset(obs, model, ws, q, qd);
     return obs.residual;
   }
-  JointMatrix M, C;
-  JointVector g;
-  mass_matrix(model, ws, q, M);
-  coriolis_matrix(model, ws, q, qd, C);
-  gravity_torques(model, ws, q, g);
-  obs.integral += (tau + C.transpose() * qd - g + obs.residual) * dt;
-  obs.residual = obs.gain * (M * qd - obs.initial_momentum - obs.integral);
+  JointVector momentum, coriolis_transpose_qd, g;
+  observer_terms(model, ws, q, qd, momentum, coriolis_transpose_qd, g);
+  obs.integral += (tau + coriolis_transpose_qd - g + obs.residual) * dt;
+  obs.residual = obs.gain * (momentum - obs.initial_momentum - obs.integral);
   return obs.residual;
 }
 

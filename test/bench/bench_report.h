@@ -20,14 +20,15 @@ struct Figure {
   double ratio = NAN;               // value / reference_value
 };
 
-inline double median(std::vector<double> v) {
+// noinline: inlined into a large main, GCC 12 reports a false -Wfree-nonheap-object on the copy.
+__attribute__((noinline)) inline double median(std::vector<double> v) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
   const size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-inline double percentile(std::vector<double> v, double p) {
+__attribute__((noinline)) inline double percentile(std::vector<double> v, double p) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
   const double index = p / 100.0 * static_cast<double>(v.size() - 1);

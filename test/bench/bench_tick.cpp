@@ -142,10 +142,8 @@ bool record(ParadigmKind kind, Recording* rec, std::string* error) {
 // The estimation's own breakdown, summed over the four arms of one tick.
 struct EstimationSplit {
   double kinematics = 0.0;  // forward kinematics, tip Jacobian to world
-  double mass = 0.0;        // M(q)
-  double coriolis = 0.0;    // C(q, qd)
-  double gravity = 0.0;     // g(q)
-  double wrench = 0.0;      // residual update, damped J^-T
+  double observer = 0.0;    // observer_update: p = M qd, C^T qd, g in one pass, the residual
+  double wrench = 0.0;      // damped J^-T
 };
 
 void estimate_arm(AssistController& c, int a, const hal_arm_input& in, MomentumObserver& observer, Vec6* wrench,
@@ -167,27 +165,9 @@ void estimate_arm(AssistController& c, int a, const hal_arm_input& in, MomentumO
   Jw.bottomRows<3>() = c.arms->base_in_world[a].R * J.bottomRows<3>();
   double t1 = bench::now_ns();
   split->kinematics += t1 - t0;
-  // observer_update, term by term.
-  JointMatrix M, C;
-  JointVector g;
-  mass_matrix(model, ws, q, M);
+  observer_update(observer, model, ws, q, qd, tau, c.dt);
   t0 = bench::now_ns();
-  split->mass += t0 - t1;
-  coriolis_matrix(model, ws, q, qd, C);
-  t1 = bench::now_ns();
-  split->coriolis += t1 - t0;
-  gravity_torques(model, ws, q, g);
-  t0 = bench::now_ns();
-  split->gravity += t0 - t1;
-  if (!observer.started) {
-    observer.initial_momentum = M * qd;
-    observer.integral = JointVector::Zero(model.dof);
-    observer.residual = JointVector::Zero(model.dof);
-    observer.started = true;
-  } else {
-    observer.integral += (tau + C.transpose() * qd - g + observer.residual) * c.dt;
-    observer.residual = observer.gain * (M * qd - observer.initial_momentum - observer.integral);
-  }
+  split->observer += t0 - t1;
   *wrench = damped_wrench(Jw, observer.residual, c.settings.wrench_damping);
   split->wrench += bench::now_ns() - t0;
 }
@@ -219,9 +199,9 @@ volatile double g_sink = 0.0;  // keeps the scratch paradigm steps observable
 
 struct PartTimes {
   std::vector<double> estimation, impedance, ik, paradigm, other;
-  std::vector<double> kinematics, mass, coriolis, gravity, wrench;
+  std::vector<double> kinematics, observer, wrench;
   void reserve(size_t n) {
-    for (std::vector<double>* v : {&kinematics, &mass, &coriolis, &gravity, &wrench, &other}) v->reserve(n);
+    for (std::vector<double>* v : {&kinematics, &observer, &wrench, &other}) v->reserve(n);
     estimation.reserve(n);
     impedance.reserve(n);
     ik.reserve(n);
@@ -242,9 +222,7 @@ void time_parts(AssistController& c, const hal_input_frame& in, hal_output_frame
   for (int a = 0; a < kArmCount; ++a) estimate_arm(c, a, in.arm[a], observers[a], &wrench, &split);
   t->estimation.push_back(bench::now_ns() - t0);
   t->kinematics.push_back(split.kinematics);
-  t->mass.push_back(split.mass);
-  t->coriolis.push_back(split.coriolis);
-  t->gravity.push_back(split.gravity);
+  t->observer.push_back(split.observer);
   t->wrench.push_back(split.wrench);
 
   // Impedance and IK after the previous tick's reading and command (same cost as this tick's).
@@ -360,9 +338,7 @@ int main(int argc, char** argv) {
     for (double x : parts.paradigm) parts_all.paradigm.push_back(x);
     for (double x : parts.other) parts_all.other.push_back(x);
     for (double x : parts.kinematics) parts_all.kinematics.push_back(x);
-    for (double x : parts.mass) parts_all.mass.push_back(x);
-    for (double x : parts.coriolis) parts_all.coriolis.push_back(x);
-    for (double x : parts.gravity) parts_all.gravity.push_back(x);
+    for (double x : parts.observer) parts_all.observer.push_back(x);
     for (double x : parts.wrench) parts_all.wrench.push_back(x);
 
     // Per tick, the fastest of the passes: a tick slow in every pass is slow by its own work, one
@@ -398,9 +374,7 @@ int main(int argc, char** argv) {
   figures.push_back({"tick.part.estimation.median", "ns", bench::median(parts_all.estimation), "", NAN, NAN});
   figures.push_back({"tick.part.estimation.p99", "ns", bench::percentile(parts_all.estimation, 99.0), "", NAN, NAN});
   figures.push_back({"tick.part.estimation.kinematics.median", "ns", bench::median(parts_all.kinematics), "", NAN, NAN});
-  figures.push_back({"tick.part.estimation.mass_matrix.median", "ns", bench::median(parts_all.mass), "", NAN, NAN});
-  figures.push_back({"tick.part.estimation.coriolis_matrix.median", "ns", bench::median(parts_all.coriolis), "", NAN, NAN});
-  figures.push_back({"tick.part.estimation.gravity.median", "ns", bench::median(parts_all.gravity), "", NAN, NAN});
+  figures.push_back({"tick.part.estimation.observer.median", "ns", bench::median(parts_all.observer), "", NAN, NAN});
   figures.push_back({"tick.part.estimation.residual_wrench.median", "ns", bench::median(parts_all.wrench), "", NAN, NAN});
   figures.push_back({"tick.part.impedance.median", "ns", bench::median(parts_all.impedance), "", NAN, NAN});
   figures.push_back({"tick.part.impedance.p99", "ns", bench::percentile(parts_all.impedance, 99.0), "", NAN, NAN});
