@@ -44,7 +44,7 @@ LDSAN := -fsanitize=$(SAN)
 endif
 
 WARN     := -Wall -Wextra -Werror -Wshadow -Wno-unused-parameter
-CPPFLAGS += -I. -I$(BUILD)/gen -DSUTURE_SOURCE_DIR=\"$(CURDIR)\" -DEIGEN_MPL2_ONLY
+CPPFLAGS += -I. -I$(BUILD)/gen -DSUTURE_SOURCE_DIR=\"$(CURDIR)\" -DSUTURE_BINARY=\"$(CURDIR)/$(SUTURE_REL)\" -DEIGEN_MPL2_ONLY
 CFLAGS   += -std=c11 $(OPT) $(WARN) -D_GNU_SOURCE
 CXXFLAGS += -std=c++17 $(OPT) $(WARN) -Wno-maybe-uninitialized
 LDLIBS   += -lpthread -lm -lrt
@@ -68,6 +68,7 @@ LIB_APP  := $(BUILD)/lib/libsuture_app.a
 LIBS_ALL := $(LIB_APP) $(LIB_SIM) $(LIB_MSGS) $(LIB_HAL) $(LIB_CORE)
 
 SUTURE := $(BUILD)/bin/suture
+SUTURE_REL = $(SUTURE)
 
 TEST_SRC  := $(sort $(wildcard test/unit/test_*.cpp))
 TEST_BINS := $(patsubst test/unit/%.cpp,$(BUILD)/test/%,$(TEST_SRC))
@@ -136,6 +137,7 @@ $(SUTURE): $(BUILD)/obj/app/main.cpp.o $(LIBS_ALL)
 	@echo "LINK $@"
 	$(Q)$(CXX) $(LDSAN) -o $@ $< $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
 
+$(BUILD)/test/test_cli: $(SUTURE)
 $(BUILD)/test/%: $(BUILD)/obj/test/unit/%.cpp.o $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL)
 	@mkdir -p $(dir $@)
 	@echo "LINK $@"
