@@ -2,6 +2,8 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 #include "core/model/dynamics.h"
 #include "core/model/kinematics.h"
@@ -16,6 +18,80 @@ double clamp_abs(double value, double limit) {
 
 // Damping that makes a spring of stiffness k on a joint of inertia m critically damped.
 double critical_damping(double k, double m) { return 2.0 * std::sqrt(k * (m > 0.0 ? m : 0.0)); }
+
+// m.isZero(0.0): every entry +0 or -0 (a NaN counts as non-zero, as there). Branch-free on the
+// bit patterns with the sign shifted out, which is cheaper than the compare-and-exit loop.
+bool all_zero(const Mat6& m) {
+  const double* x = m.data();
+  uint64_t bits = 0;
+  for (int k = 0; k < 36; ++k) {
+    uint64_t b;
+    std::memcpy(&b, x + k, sizeof b);
+    bits |= b << 1;
+  }
+  return bits == 0;
+}
+
+// a * b (Pose::operator*, written out: Eigen's 3x3 product is an out-of-line call at -O2).
+Pose compose(const Pose& a, const Pose& b) {
+  Pose out;
+  for (int r = 0; r < 3; ++r) {
+    const double x = a.R(r, 0), y = a.R(r, 1), z = a.R(r, 2);
+    for (int c = 0; c < 3; ++c) out.R(r, c) = x * b.R(0, c) + y * b.R(1, c) + z * b.R(2, c);
+    out.p[r] = x * b.p[0] + y * b.p[1] + z * b.p[2] + a.p[r];
+  }
+  return out;
+}
+
+// Solves (A + diag(extra)) x = b in place (x holds b on entry) for a symmetric positive
+// definite m x m system, by an L D L^T factorisation of its own (no square roots; A, of which
+// only the lower triangle is read, stays as it is for a second solve). Should the system not be
+// positive definite (it always is here: M plus non-negative gains), falls back to Eigen's LLT,
+// the simulator's earlier solver.
+void solve_spd(const double (&A)[kMaxJoints][kMaxJoints], const double (&extra)[kMaxJoints], int m,
+               double (&x)[kMaxJoints]) {
+  double L[kMaxJoints][kMaxJoints];  // unit lower triangular, below the diagonal
+  double D[kMaxJoints], inverse_d[kMaxJoints];
+  for (int j = 0; j < m; ++j) {
+    double row[kMaxJoints];  // L(j, k) D(k)
+    double d = A[j][j] + extra[j];
+    for (int k = 0; k < j; ++k) {
+      row[k] = L[j][k] * D[k];
+      d -= L[j][k] * row[k];
+    }
+    if (!(d > 0.0)) {
+      JointMatrix full(m, m);
+      JointVector b(m);
+      for (int r = 0; r < m; ++r) {
+        b[r] = x[r];
+        for (int c = 0; c < r; ++c) full(r, c) = full(c, r) = A[r][c];
+        full(r, r) = A[r][r] + extra[r];
+      }
+      const Eigen::LLT<JointMatrix> llt(full);
+      const JointVector solution = llt.solve(b);
+      for (int r = 0; r < m; ++r) x[r] = solution[r];
+      return;
+    }
+    const double inv = 1.0 / d;
+    D[j] = d;
+    inverse_d[j] = inv;
+    for (int i = j + 1; i < m; ++i) {
+      double v = A[i][j];
+      for (int k = 0; k < j; ++k) v -= L[i][k] * row[k];
+      L[i][j] = v * inv;
+    }
+  }
+  for (int i = 0; i < m; ++i) {  // L y = b
+    double v = x[i];
+    for (int k = 0; k < i; ++k) v -= L[i][k] * x[k];
+    x[i] = v;
+  }
+  for (int i = m - 1; i >= 0; --i) {  // L^T x = D^-1 y
+    double v = x[i] * inverse_d[i];
+    for (int k = i + 1; k < m; ++k) v -= L[k][i] * x[k];
+    x[i] = v;
+  }
+}
 
 }  // namespace
 
@@ -95,6 +171,7 @@ bool ArmSim::init(const RobotModel& model, const Pose& base_in_world, const Vec3
   JointVector q(n);
   for (int i = 0; i < n; ++i) q[i] = params.initial_position[i];
   prescribed_target_ = params.prescribed_axis >= 0 ? q[params.prescribed_axis] : 0.0;
+  decay_dt_ = -1.0;
   actuator_effort_.setZero(n);
   set_state(q, JointVector::Zero(n));
   return true;
@@ -161,17 +238,26 @@ void ArmSim::prepare() {
   if (prepared_) return;
   update_mode();
   const int n = model_.dof;
-  mass_matrix(model_, ws_, q_, mass_);
-  // Last, so that ws_ holds the kinematics of q_ for the Jacobian and body_pose_world().
-  inverse_dynamics(model_, ws_, q_, qd_, JointVector::Zero(n), bias_);
+  // One kinematics pass for M, C qd + g and g; ws_ then holds the kinematics of q_ for the
+  // Jacobian and body_pose_world().
+  joint_space_dynamics(model_, ws_, q_, qd_, mass_, bias_, gravity_here_);
   Jacobian J;
   frame_jacobian(model_, ws_, tip_frame_, JacobianFrame::kWorld, J);
   // The base does not move, so rotating the base-axes Jacobian gives the world twist.
+  const Mat3& Rw = base_in_world_.R;
   tip_jacobian_world_.resize(6, n);
-  tip_jacobian_world_.topRows<3>() = base_in_world_.R * J.topRows<3>();
-  tip_jacobian_world_.bottomRows<3>() = base_in_world_.R * J.bottomRows<3>();
-  tip_pose_world_ = base_in_world_ * frame_pose(model_, ws_, tip_frame_);
-  tip_twist_world_ = tip_jacobian_world_ * qd_;
+  tip_twist_world_.setZero();
+  for (int j = 0; j < n; ++j) {
+    for (int half = 0; half < 6; half += 3) {
+      const double x = J(half, j), y = J(half + 1, j), z = J(half + 2, j);
+      for (int r = 0; r < 3; ++r) {
+        const double value = Rw(r, 0) * x + Rw(r, 1) * y + Rw(r, 2) * z;
+        tip_jacobian_world_(half + r, j) = value;
+        tip_twist_world_[half + r] += value * qd_[j];
+      }
+    }
+  }
+  tip_pose_world_ = compose(base_in_world_, frame_pose(model_, ws_, tip_frame_));
   prepared_ = true;
 }
 
@@ -195,10 +281,9 @@ void ArmSim::step(double dt) {
   const int n = model_.dof;
   // The servo's gravity feed-forward is what the controller side computes once per command,
   // from the position at that moment (and on entering a servo mode); it then holds over the
-  // control period like the set point does. gravity_torques reruns the kinematics of the same
-  // q_, so ws_ stays valid.
+  // control period like the set point does. prepare() computed g at this q_.
   if (gravity_stale_) {
-    if (uses_gravity_feedforward()) gravity_torques(model_, ws_, q_, gravity_);
+    if (uses_gravity_feedforward()) gravity_ = gravity_here_;
     else gravity_.setZero(n);
     gravity_stale_ = false;
   }
@@ -211,7 +296,11 @@ void ArmSim::step(double dt) {
     const double lo = model_.position_min[prescribed], hi = model_.position_max[prescribed];
     double target = prescribed_target_;
     if (lo < hi) target = target < lo ? lo : (target > hi ? hi : target);
-    const double decay = std::exp(-dt / params_.prescribed_time_constant_s);
+    if (dt != decay_dt_) {  // the sub-step is fixed: one exp per run, not per step
+      decay_dt_ = dt;
+      decay_ = std::exp(-dt / params_.prescribed_time_constant_s);
+    }
+    const double decay = decay_;
     prescribed_q_next = target + (q_[prescribed] - target) * decay;
     const double qd_next = (prescribed_q_next - q_[prescribed]) / dt;
     prescribed_dq = prescribed_q_next - q_[prescribed];
@@ -279,19 +368,44 @@ void ArmSim::step(double dt) {
     }
   }
 
-  // Tip load in joint space: J^T w, and its gains J^T K J, J^T D J.
-  const Jacobian& Jw = tip_jacobian_world_;
-  Vec6 wrench;
-  wrench << tip_load_.wrench.force, tip_load_.wrench.torque;
-  const JointVector load_effort = Jw.transpose() * wrench;
-  const bool load_has_gains = !tip_load_.stiffness.isZero(0.0) || !tip_load_.damping.isZero(0.0);
-  JointMatrix load_stiffness, load_damping;
+  // Tip load in joint space: J^T w, and its gains J^T K J, J^T D J (only when it has any).
+  const double* Jw = tip_jacobian_world_.data();  // 6 x n, column-major: Jw[r + 6 j] = J(r, j)
+  double wrench[6];
+  for (int r = 0; r < 3; ++r) {
+    wrench[r] = tip_load_.wrench.force[r];
+    wrench[r + 3] = tip_load_.wrench.torque[r];
+  }
+  double load_effort[kMaxJoints];
+  for (int i = 0; i < n; ++i) {
+    double sum = 0.0;
+    for (int r = 0; r < 6; ++r) sum += Jw[r + 6 * i] * wrench[r];
+    load_effort[i] = sum;
+  }
+  const bool load_has_gains = !all_zero(tip_load_.stiffness) || !all_zero(tip_load_.damping);
+  double load_stiffness[kMaxJoints][kMaxJoints];
+  double load_damping[kMaxJoints][kMaxJoints];
   if (load_has_gains) {
-    load_stiffness = Jw.transpose() * tip_load_.stiffness * Jw;
-    load_damping = Jw.transpose() * tip_load_.damping * Jw;
-  } else {
-    load_stiffness.setZero(n, n);
-    load_damping.setZero(n, n);
+    for (int j = 0; j < n; ++j) {
+      double KJ[6], DJ[6];  // column j of K J and D J
+      for (int r = 0; r < 6; ++r) {
+        double k = 0.0, d = 0.0;
+        for (int c = 0; c < 6; ++c) {
+          k += tip_load_.stiffness(r, c) * Jw[c + 6 * j];
+          d += tip_load_.damping(r, c) * Jw[c + 6 * j];
+        }
+        KJ[r] = k;
+        DJ[r] = d;
+      }
+      for (int i = 0; i < n; ++i) {
+        double k = 0.0, d = 0.0;
+        for (int r = 0; r < 6; ++r) {
+          k += Jw[r + 6 * i] * KJ[r];
+          d += Jw[r + 6 * i] * DJ[r];
+        }
+        load_stiffness[i][j] = k;
+        load_damping[i][j] = d;
+      }
+    }
   }
 
   // The dynamic joints, compacted (all but the prescribed axis).
@@ -301,37 +415,52 @@ void ArmSim::step(double dt) {
     if (i != prescribed) index[m++] = i;
   }
 
+  // The part of the system matrix and right-hand side that does not depend on which actuators
+  // are implicit: M (+ dt D_load + dt^2 K_load) + armature, and the explicit forces.
+  double A0[kMaxJoints][kMaxJoints];
+  double rhs0[kMaxJoints];
+  const double* M = mass_.data();  // n x n, column-major (symmetric): M[i + j n] = M(i, j)
+  for (int a = 0; a < m; ++a) {
+    const int i = index[a];
+    for (int b = 0; b < m; ++b) A0[a][b] = M[i + index[b] * n];
+    double r = terms.force[i] + load_effort[i] - bias_[i];
+    if (load_has_gains) {
+      for (int b = 0; b < m; ++b) {
+        const int j = index[b];
+        A0[a][b] += dt * load_damping[i][j] + dt * dt * load_stiffness[i][j];
+        r -= dt * load_stiffness[i][j] * qd_[j];
+      }
+    }
+    if (prescribed >= 0) {
+      r -= M[i + prescribed * n] * prescribed_qdd;
+      if (load_has_gains) {
+        r -= load_stiffness[i][prescribed] * prescribed_dq + load_damping[i][prescribed] * prescribed_dqd;
+      }
+    }
+    A0[a][a] += params_.armature[i];
+    rhs0[a] = r;
+  }
+
   // Solves (M + armature + dt D + dt^2 K) qdd = rhs for the dynamic joints. A joint whose
   // implicit servo effort would end beyond its limit is re-solved once, saturated explicitly.
   JointVector qdd = JointVector::Zero(n);
   bool implicit_actuator[kMaxJoints];
   for (int i = 0; i < n; ++i) implicit_actuator[i] = terms.actuator_stiffness[i] != 0.0 || terms.actuator_damping[i] != 0.0;
-  JointVector actuator_next(n);
+  double actuator_next[kMaxJoints];
   for (int pass = 0; pass < 2; ++pass) {
-    JointMatrix A(m, m);
-    JointVector rhs(m);
+    double extra[kMaxJoints];  // dt D + dt^2 K on the diagonal
+    double x[kMaxJoints];
     for (int a = 0; a < m; ++a) {
       const int i = index[a];
       const double k_act = implicit_actuator[i] ? terms.actuator_stiffness[i] : 0.0;
       const double d_act = implicit_actuator[i] ? terms.actuator_damping[i] : 0.0;
       const double k = terms.stiffness[i] + k_act;
       const double d = terms.damping[i] + d_act;
-      for (int b = 0; b < m; ++b) {
-        const int j = index[b];
-        A(a, b) = mass_(i, j) + dt * load_damping(i, j) + dt * dt * load_stiffness(i, j);
-      }
-      A(a, a) += params_.armature[i] + dt * d + dt * dt * k;
-      double r = terms.actuator[i] + terms.force[i] + load_effort[i] - bias_[i] - dt * k * qd_[i];
-      for (int b = 0; b < m; ++b) r -= dt * load_stiffness(i, index[b]) * qd_[index[b]];
-      if (prescribed >= 0) {
-        r -= mass_(i, prescribed) * prescribed_qdd + load_stiffness(i, prescribed) * prescribed_dq +
-             load_damping(i, prescribed) * prescribed_dqd;
-      }
-      rhs[a] = r;
+      extra[a] = dt * d + dt * dt * k;
+      x[a] = terms.actuator[i] + rhs0[a] - dt * k * qd_[i];
     }
-    const Eigen::LLT<JointMatrix> llt(A);
-    const JointVector solution = llt.solve(rhs);
-    for (int a = 0; a < m; ++a) qdd[index[a]] = solution[a];
+    solve_spd(A0, extra, m, x);
+    for (int a = 0; a < m; ++a) qdd[index[a]] = x[a];
 
     bool resolve = false;
     for (int a = 0; a < m; ++a) {

@@ -146,6 +146,8 @@ class ArmSim {
   bool forced_disabled_ = false;
   TipLoad tip_load_;
   double prescribed_target_ = 0.0;
+  double decay_dt_ = -1.0;      // the step of the cached prescribed-axis decay exp(-dt / T)
+  double decay_ = 0.0;
 
   hal_command_mode active_mode_ = HAL_MODE_DISABLED;
   JointVector anchor_;          // HOLD position, brake anchors, VELOCITY reference
@@ -155,6 +157,7 @@ class ArmSim {
   bool prepared_ = false;
   JointMatrix mass_;
   JointVector bias_;            // C(q, qd) qd + g(q)
+  JointVector gravity_here_;    // g(q) at the current state
   JointVector gravity_;         // the servo's g(q) feed-forward, from the latest command
   bool gravity_stale_ = true;
   Jacobian tip_jacobian_world_;  // Jacobian of the tip frame origin, world axes

@@ -195,9 +195,11 @@ void SimBackend::substep(int64_t dt_ns) {
   if (expired && !watchdog_expired_) note_event(kWatchdogMessage);
   if (expired) latched_ |= HAL_FAULT_WATCHDOG;
   watchdog_expired_ = expired;
+  // Without any injected fault there is nothing to look up (the common case, every sub-step).
+  const bool injected = faults_.count() > 0;
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
     if (!present_[a]) continue;
-    arms_[a].set_forced_disabled(expired || faults_.amplifier_failed(a, now_ns_));
+    arms_[a].set_forced_disabled(expired || (injected && faults_.amplifier_failed(a, now_ns_)));
     arms_[a].prepare();
   }
 
@@ -270,7 +272,8 @@ void SimBackend::sleep_until(int64_t deadline_ns) {
 int SimBackend::read(hal_input_frame* in) {
   // A late read: the data arrive after the extra time, and are sampled then.
   const char* late_message = nullptr;
-  const int64_t delay = faults_.read_delay_ns(now_ns_, &late_message);
+  const bool injected = faults_.count() > 0;  // none: every fault look-up below is a no-op
+  const int64_t delay = injected ? faults_.read_delay_ns(now_ns_, &late_message) : 0;
   if (delay > 0) {
     // Reported as an event: the fault may be over by the time anyone asks.
     if (late_message) {
@@ -283,9 +286,9 @@ int SimBackend::read(hal_input_frame* in) {
   Pose handles[kHandCount];
   handle_poses(handles);
   operator_.advance(now_ns_, handles);
-  latched_ |= faults_.active_bits(now_ns_, nullptr, nullptr);
+  if (injected) latched_ |= faults_.active_bits(now_ns_, nullptr, nullptr);
 
-  if (has_previous_ && faults_.stale_frame(now_ns_)) {
+  if (has_previous_ && injected && faults_.stale_frame(now_ns_)) {
     *in = previous_;
     return 0;
   }
@@ -324,7 +327,7 @@ int SimBackend::read(hal_input_frame* in) {
       trocar.valid = 1;  // nothing to touch: the sensor reads zero
     }
   }
-  faults_.apply(now_ns_, previous_, frame);
+  if (injected) faults_.apply(now_ns_, previous_, frame);
   previous_ = frame;
   has_previous_ = true;
   return 0;

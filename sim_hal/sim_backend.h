@@ -51,7 +51,7 @@ struct SimBackendConfig {
   SimArmSetup arms[HAL_ARM_COUNT];               // indexed by hal_arm
   double gravity_mps2[3] = {0.0, 0.0, -9.81};    // world frame
   uint32_t seed = 1;
-  int substeps = 4;                              // integration steps per control period
+  int substeps = 1;                              // integration steps per control period (config default)
   bool realtime = false;                         // pace to the wall clock
   double control_rate_hz = 1000.0;               // the loop's rate: the sub-step grid
   int64_t watchdog_timeout_ns = 30000000;        // 0: no watchdog (the dVRK's is 30 ms)

@@ -156,7 +156,7 @@ const ConfigKey kKeys[] = {
 
     int_key("/sim/seed", BIND(int, sim.seed), "1", 0, kIntMax, "",
             "Seed of every random source of the simulation (noise, scripted operator)."),
-    int_key("/sim/substeps", BIND(int, sim.substeps), "4", 1, 100, "",
+    int_key("/sim/substeps", BIND(int, sim.substeps), "1", 1, 100, "",
             "Integration steps of the simulated dynamics per control period."),
     bool_key("/sim/realtime", BIND(bool, sim.realtime), "false",
              "Pace the simulated clock to the wall clock; false runs as fast as possible."),

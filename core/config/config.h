@@ -78,7 +78,7 @@ struct WorldConfig {
 
 struct SimConfig {
   int seed = 1;
-  int substeps = 4;           // integration steps per control period
+  int substeps = 1;           // integration steps per control period
   bool realtime = false;      // pace the simulated clock to the wall clock
   bool world = true;          // simulate the tissue phantom, the needle and the trocar sensor
 };

@@ -10,8 +10,50 @@
 namespace suture {
 namespace {
 
+// At -O2 Eigen's fixed-size 3x3 products are out-of-line calls; these small kernels are what
+// the algorithms below spend their time in, so they are written out.
+[[gnu::always_inline]] inline Vec3 mat_vec(const Mat3& A, const Vec3& x) {
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
+  return Vec3(A(0, 0) * x0 + A(0, 1) * x1 + A(0, 2) * x2, A(1, 0) * x0 + A(1, 1) * x1 + A(1, 2) * x2,
+              A(2, 0) * x0 + A(2, 1) * x1 + A(2, 2) * x2);
+}
+
+// The inertia of body i about the base origin in base axes (spatial::inertia_in_base, written
+// out): m, h = m c, I_o = R I_c R^T + m (|c|^2 1 - c c^T) with c = R com + p.
+void base_inertia(const BodyInertia& body, const Pose& pose, double& mass, Vec3& first_moment, Mat3& second) {
+  const Mat3& R = pose.R;
+  const Mat3& Ic = body.inertia_about_com;
+  const double m = body.mass;
+  const Vec3 c = mat_vec(R, body.com) + pose.p;
+  // RI = R Ic, then I = RI R^T (symmetric: the upper triangle, mirrored).
+  double RI[3][3];
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) RI[r][k] = R(r, 0) * Ic(0, k) + R(r, 1) * Ic(1, k) + R(r, 2) * Ic(2, k);
+  }
+  const double c2 = c.squaredNorm();
+  for (int r = 0; r < 3; ++r) {
+    for (int k = r; k < 3; ++k) {
+      double value = RI[r][0] * R(k, 0) + RI[r][1] * R(k, 1) + RI[r][2] * R(k, 2) - m * c[r] * c[k];
+      if (r == k) value += m * c2;
+      second(r, k) = value;
+      second(k, r) = value;
+    }
+  }
+  mass = m;
+  first_moment = m * c;
+}
+
 spatial::Inertia body_inertia(const RobotModel& model, const ModelWorkspace& ws, int i) {
-  return spatial::inertia_in_base(model.body[i], ws.body_pose[i]);
+  spatial::Inertia out;
+  base_inertia(model.body[i], ws.body_pose[i], out.mass, out.first_moment, out.second_moment);
+  return out;
+}
+
+// I v for a spatial inertia (m, h, I_o) and a motion (w; v0): (I_o w + h x v0; m v0 - h x w).
+[[gnu::always_inline]] inline void apply_inertia(double m, const Vec3& h, const Mat3& I, const Vec3& w,
+                                                 const Vec3& v0, Vec3& top, Vec3& bottom) {
+  top = mat_vec(I, w) + h.cross(v0);
+  bottom = m * v0 - h.cross(w);
 }
 
 // Shared by inverse_dynamics, gravity_torques and coriolis_torques. Expects forward_kinematics
@@ -63,13 +105,26 @@ void mass_matrix(const RobotModel& model, ModelWorkspace& ws, const JointVector&
   forward_kinematics(model, ws, q);
   const int n = model.dof;
   M.resize(n, n);
-  spatial::Inertia composite;
+  double* out = M.data();  // column-major, n x n: what M(i, j) addresses, without its range checks
+  double composite_mass = 0.0;
+  Vec3 composite_h = Vec3::Zero();
+  Mat3 composite_I = Mat3::Zero();
   for (int i = n - 1; i >= 0; --i) {
-    composite.add(body_inertia(model, ws, i));
-    const Vec6 F = composite.apply(ws.motion_subspace[i]);
+    double m;
+    Vec3 h;
+    Mat3 I;
+    base_inertia(model.body[i], ws.body_pose[i], m, h, I);
+    composite_mass += m;
+    composite_h += h;
+    composite_I += I;
+    const Vec6& S = ws.motion_subspace[i];
+    Vec3 F_top, F_bottom;
+    apply_inertia(composite_mass, composite_h, composite_I, S.head<3>(), S.tail<3>(), F_top, F_bottom);
     for (int j = 0; j <= i; ++j) {
-      M(i, j) = ws.motion_subspace[j].dot(F);
-      M(j, i) = M(i, j);
+      const Vec6& Sj = ws.motion_subspace[j];
+      const double value = Sj.head<3>().dot(F_top) + Sj.tail<3>().dot(F_bottom);
+      out[i + j * n] = value;
+      out[j + i * n] = value;
     }
   }
 }
@@ -109,11 +164,80 @@ void coriolis_matrix(const RobotModel& model, ModelWorkspace& ws, const JointVec
 void forward_dynamics(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
                       const JointVector& qd, const JointVector& tau, JointVector& qdd) {
   JointMatrix M;
-  mass_matrix(model, ws, q, M);
   JointVector bias;
-  newton_euler(model, ws, qd, nullptr, true, bias);
+  joint_space_dynamics(model, ws, q, qd, M, bias);
   const Eigen::LLT<JointMatrix> llt(M);
   qdd = llt.solve(tau - bias);
+}
+
+// One kinematics pass and one base-frame inertia per body, then the RNEA forward pass (velocities,
+// accelerations with the base accelerating at -g, body forces) and one backward pass that
+// accumulates both the transmitted forces (bias) and the composite inertias (CRBA, and g from
+// the composite mass and first moment: under a0 = (0; -g) alone the composite force is
+// (g x h; -m g)).
+void joint_space_dynamics(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
+                          const JointVector& qd, JointMatrix& M, JointVector& bias, JointVector& gravity) {
+  forward_kinematics(model, ws, q);
+  const int n = model.dof;
+  M.resize(n, n);
+  bias.resize(n);
+  gravity.resize(n);
+  double* out = M.data();  // column-major, n x n: what M(i, j) addresses, without its range checks
+  const Vec3 g = model.gravity_base;
+  Vec3 w = Vec3::Zero(), v0 = Vec3::Zero();  // spatial velocity (angular; linear)
+  Vec3 aw = Vec3::Zero(), av = -g;            // spatial acceleration, gravity included
+  for (int i = 0; i < n; ++i) {
+    base_inertia(model.body[i], ws.body_pose[i], ws.mass[i], ws.first_moment[i], ws.second_moment[i]);
+    const Vec6& S = ws.motion_subspace[i];
+    const Vec3 Sw = S.head<3>(), Sv = S.tail<3>();
+    const double rate = qd[i];
+    w += Sw * rate;
+    v0 += Sv * rate;
+    // a += (v x S) qd_i
+    aw += rate * w.cross(Sw);
+    av += rate * (w.cross(Sv) + v0.cross(Sw));
+    ws.velocity[i].head<3>() = w;
+    ws.velocity[i].tail<3>() = v0;
+    ws.acceleration[i].head<3>() = aw;
+    ws.acceleration[i].tail<3>() = av;
+    // f = I a + v x* (I v)
+    const double m = ws.mass[i];
+    const Vec3& h = ws.first_moment[i];
+    const Mat3& I = ws.second_moment[i];
+    Vec3 fa_top, fa_bottom, p_top, p_bottom;
+    apply_inertia(m, h, I, aw, av, fa_top, fa_bottom);
+    apply_inertia(m, h, I, w, v0, p_top, p_bottom);
+    ws.force[i].head<3>() = fa_top + w.cross(p_top) + v0.cross(p_bottom);
+    ws.force[i].tail<3>() = fa_bottom + w.cross(p_bottom);
+  }
+  double composite_mass = 0.0;
+  Vec3 composite_h = Vec3::Zero();
+  Mat3 composite_I = Mat3::Zero();
+  Vec6 transmitted = Vec6::Zero();
+  for (int i = n - 1; i >= 0; --i) {
+    composite_mass += ws.mass[i];
+    composite_h += ws.first_moment[i];
+    composite_I += ws.second_moment[i];
+    transmitted += ws.force[i];
+    const Vec6& S = ws.motion_subspace[i];
+    const Vec3 Sw = S.head<3>(), Sv = S.tail<3>();
+    bias[i] = S.dot(transmitted);
+    gravity[i] = Sw.dot(g.cross(composite_h)) - composite_mass * Sv.dot(g);
+    Vec3 F_top, F_bottom;
+    apply_inertia(composite_mass, composite_h, composite_I, Sw, Sv, F_top, F_bottom);
+    for (int j = 0; j <= i; ++j) {
+      const Vec6& Sj = ws.motion_subspace[j];
+      const double value = Sj.head<3>().dot(F_top) + Sj.tail<3>().dot(F_bottom);
+      out[i + j * n] = value;
+      out[j + i * n] = value;
+    }
+  }
+}
+
+void joint_space_dynamics(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
+                          const JointVector& qd, JointMatrix& M, JointVector& bias) {
+  JointVector gravity;
+  joint_space_dynamics(model, ws, q, qd, M, bias, gravity);
 }
 
 }  // namespace suture

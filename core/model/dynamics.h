@@ -26,6 +26,15 @@ void coriolis_torques(const RobotModel& model, ModelWorkspace& ws, const JointVe
 void coriolis_matrix(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
                      const JointVector& qd, JointMatrix& C);
 
+// M(q) and bias = C(q, qd) qd + g(q) together, from one forward kinematics pass and one
+// base-frame inertia per body (what mass_matrix followed by inverse_dynamics with qdd = 0 give,
+// at about the cost of one of them). Leaves ws with the kinematics of q, as forward_kinematics.
+void joint_space_dynamics(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
+                          const JointVector& qd, JointMatrix& M, JointVector& bias);
+// The same, and g(q) as well (from the composite inertias, almost free).
+void joint_space_dynamics(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
+                          const JointVector& qd, JointMatrix& M, JointVector& bias, JointVector& gravity);
+
 // qdd = M^-1 (tau - C qd - g): the simulator's forward dynamics.
 void forward_dynamics(const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
                       const JointVector& qd, const JointVector& tau, JointVector& qdd);

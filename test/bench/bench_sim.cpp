@@ -4,17 +4,28 @@
 // world (tissue contact, needle, trocar sensor). The controller side is trivial and outside the
 // timing: the MTMs get their gravity torques, the PSMs a slowly moving position set point.
 //
-//   bench_sim [--out-dir DIR] [--batches N]
+//   bench_sim [--out-dir DIR] [--batches N] [--cpu-time]
 //
-// Figures: the median over batches (each batch = 200 periods) of the wall time per period, and
-// the resulting speed as a multiple of real time, against the project's goal of 200x real time
-// (ratio = speed / 200; above 1 meets the goal). Also the cost of one sub-step of one arm, and
-// the speed with a single sub-step per period (the implicit integrator is stable there too).
-// Writes DIR/sim.json. Exit status 1 if a timed period allocates.
+// --cpu-time times each batch with the thread's CPU clock (CLOCK_THREAD_CPUTIME_ID) instead of
+// the wall clock: on a shared, loaded machine the wall clock also counts the time the process
+// waits for a core, which can double a figure; the CPU time is what the simulation itself costs.
+//
+// Figures: the median over batches (each batch = 200 periods) of the wall time (or CPU time) per
+// period, and the resulting speed as a multiple of real time, against the project's goal of
+// 200x real time (ratio = speed / 200; above 1 meets the goal). Also the cost of one sub-step of one arm, and,
+// whatever the configuration says, the speed with one sub-step per period (the implicit
+// integrator is stable there) and with four (arms alone, and with the world). Last, the model
+// call each arm sub-step makes, joint_space_dynamics (M, C qd + g and g from one kinematics
+// pass), against the two separate calls it replaces (mass_matrix + inverse_dynamics with
+// qdd = 0): ns per call, averaged over the four arms at random states, batches alternating.
+// Writes DIR/sim.json. Exit status 1 if a timed period or model call allocates.
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -30,6 +41,16 @@ using namespace suture;
 namespace {
 
 constexpr int kPeriodsPerBatch = 200;
+
+bool g_cpu_time = false;  // --cpu-time
+
+// The batch timer: wall clock, or with --cpu-time this thread's CPU time.
+double batch_clock_ns() {
+  if (!g_cpu_time) return bench::now_ns();
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
 constexpr double kGoalSpeed = 200.0;  // x real time: the project's goal for the simulated loop
 
 struct Result {
@@ -92,15 +113,92 @@ Result time_periods(const Config& config, const ArmSet& arms, bool with_world, i
   {
     const test_support::AllocationScope scope;
     for (int b = 0; b < batches; ++b) {
-      const double t0 = bench::now_ns();
+      const double t0 = batch_clock_ns();
       run_batch();
-      per_period.push_back((bench::now_ns() - t0) / kPeriodsPerBatch);
+      per_period.push_back((batch_clock_ns() - t0) / kPeriodsPerBatch);
     }
     result.allocations = scope.allocations();
   }
   sim_hal_methods.close(backend);
   result.period_ns = bench::median(per_period);
   return result;
+}
+
+// ns per call of the old per-sub-step model work (mass_matrix + inverse_dynamics) and of the fused
+// joint_space_dynamics, averaged over the present arms, median over batches that alternate.
+struct ModelTiming {
+  double separate_ns = NAN, fused_ns = NAN;
+  uint64_t allocations = 0;
+};
+
+ModelTiming time_model_calls(const ArmSet& arms, int batches) {
+  constexpr int kStates = 64, kReps = 20;
+  static JointVector q[HAL_ARM_COUNT][kStates], qd[HAL_ARM_COUNT][kStates];
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int present = 0;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    if (!arms.present[a]) continue;
+    ++present;
+    const int n = arms.model[a].dof;
+    for (int k = 0; k < kStates; ++k) {
+      q[a][k].resize(n);
+      qd[a][k].resize(n);
+      for (int i = 0; i < n; ++i) {
+        q[a][k][i] = u(rng);
+        qd[a][k][i] = u(rng);
+      }
+    }
+  }
+  static ModelWorkspace ws;
+  JointMatrix M;
+  JointVector bias, gravity;
+  const JointVector zero = JointVector::Zero(kMaxJoints);
+  volatile double sink = 0.0;
+  auto separate = [&]() {
+    for (int r = 0; r < kReps; ++r) {
+      for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+        if (!arms.present[a]) continue;
+        const JointVector z = zero.head(arms.model[a].dof);
+        for (int k = 0; k < kStates; ++k) {
+          mass_matrix(arms.model[a], ws, q[a][k], M);
+          inverse_dynamics(arms.model[a], ws, q[a][k], qd[a][k], z, bias);
+          sink = sink + M(0, 0) + bias[0];
+        }
+      }
+    }
+  };
+  auto fused = [&]() {
+    for (int r = 0; r < kReps; ++r) {
+      for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+        if (!arms.present[a]) continue;
+        for (int k = 0; k < kStates; ++k) {
+          joint_space_dynamics(arms.model[a], ws, q[a][k], qd[a][k], M, bias, gravity);
+          sink = sink + M(0, 0) + bias[0];
+        }
+      }
+    }
+  };
+  const double calls = static_cast<double>(kReps) * kStates * (present > 0 ? present : 1);
+  std::vector<double> t_separate, t_fused;
+  t_separate.reserve(batches);
+  t_fused.reserve(batches);
+  separate();
+  fused();
+  const test_support::AllocationScope scope;
+  for (int b = 0; b < batches; ++b) {
+    double t0 = batch_clock_ns();
+    separate();
+    t_separate.push_back((batch_clock_ns() - t0) / calls);
+    t0 = batch_clock_ns();
+    fused();
+    t_fused.push_back((batch_clock_ns() - t0) / calls);
+  }
+  ModelTiming timing;
+  timing.allocations = scope.allocations();
+  timing.separate_ns = bench::median(t_separate);
+  timing.fused_ns = bench::median(t_fused);
+  return timing;
 }
 
 int batches_from_args(int argc, char** argv) {
@@ -115,6 +213,7 @@ int batches_from_args(int argc, char** argv) {
 int main(int argc, char** argv) {
   const std::string out_dir = bench::out_dir_from_args(argc, argv);
   const int batches = batches_from_args(argc, argv);
+  for (int i = 1; i < argc; ++i) g_cpu_time = g_cpu_time || std::string(argv[i]) == "--cpu-time";
   static Config config;
   ConfigErrors errors;
   if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
@@ -133,6 +232,9 @@ int main(int argc, char** argv) {
   const Result bare = time_periods(config, arms, false, config.sim.substeps, batches);
   const Result world = time_periods(config, arms, true, config.sim.substeps, batches);
   const Result single = time_periods(config, arms, false, 1, batches);
+  const Result four = time_periods(config, arms, false, 4, batches);
+  const Result world_four = time_periods(config, arms, true, 4, batches);
+  const ModelTiming model = time_model_calls(arms, batches);
   const double period_ns = 1e9 / config.loop.rate_hz;
   const double substeps = config.sim.substeps;
 
@@ -146,11 +248,20 @@ int main(int argc, char** argv) {
                      period_ns / world.period_ns / kGoalSpeed});
   figures.push_back({"sim_1substep.speed", "x realtime", period_ns / single.period_ns, "goal", kGoalSpeed,
                      period_ns / single.period_ns / kGoalSpeed});
-  const uint64_t allocations = bare.allocations + world.allocations + single.allocations;
+  figures.push_back({"sim_4substeps.speed", "x realtime", period_ns / four.period_ns, "goal", kGoalSpeed,
+                     period_ns / four.period_ns / kGoalSpeed});
+  figures.push_back({"sim_world_4substeps.speed", "x realtime", period_ns / world_four.period_ns, "goal", kGoalSpeed,
+                     period_ns / world_four.period_ns / kGoalSpeed});
+  figures.push_back({"model.joint_space_dynamics", "ns", model.fused_ns, "mass_matrix+inverse_dynamics",
+                     model.separate_ns, model.fused_ns / model.separate_ns});
+  const uint64_t allocations =
+      bare.allocations + world.allocations + single.allocations + four.allocations + world_four.allocations +
+      model.allocations;
   figures.push_back({"allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
   std::printf("bench_sim: %d arms at %.0f Hz, %d sub-steps per period, %d batches of %d periods "
-              "(read + write + sleep_until)\n",
-              arm_count, config.loop.rate_hz, config.sim.substeps, batches, kPeriodsPerBatch);
+              "(read + write + sleep_until), %s\n",
+              arm_count, config.loop.rate_hz, config.sim.substeps, batches, kPeriodsPerBatch,
+              g_cpu_time ? "thread CPU time" : "wall time");
   bench::print_figures(figures);
   if (!bench::write_figures(out_dir + "/sim.json", figures)) return 1;
   if (allocations != 0) {

@@ -118,7 +118,7 @@ TEST(Config, DefaultsOfEveryOptionalKey) {
   EXPECT_EQ(c.world.gravity_mps2[1], 0.0);
   EXPECT_EQ(c.world.gravity_mps2[2], -9.81);
   EXPECT_EQ(c.sim.seed, 1);
-  EXPECT_EQ(c.sim.substeps, 4);
+  EXPECT_EQ(c.sim.substeps, 1);
   EXPECT_FALSE(c.sim.realtime);
 }
 
