@@ -1,5 +1,6 @@
 #include "core/assist/slave_ik.h"
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
@@ -161,9 +162,9 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
   Vec6 b = twist_base;
   b.head<3>() *= inv_l;
 
-  // Manipulability and damping from the full Jacobian.
-  const Eigen::JacobiSVD<Mat6> svd(A);
-  out.manipulability = svd.singularValues().prod();
+  // Manipulability and damping from the full Jacobian: the product of the singular values is
+  // |det A|, which an LU gives for a fraction of a second SVD.
+  out.manipulability = std::fabs(A.determinant());
   out.damping = slave_ik_damping(p, out.manipulability);
 
   bool fixed[kT] = {false, false, false, false, false, false};

@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
       tick_loop.step();
       tick_ns.push_back(bench::now_ns() - t0);
     }
-    allocations += scope.allocations() - 0;  // tick_ns was reserved: pushes do not allocate
+    allocations += scope.allocations();  // tick_ns was reserved: pushes do not allocate
   }
 
   // 2. The simulation period alone, and 3. loop and simulation together.
@@ -97,6 +97,8 @@ int main(int argc, char** argv) {
   sim::SimBackend* sim = sim::sim_backend(sim_handle);
   const int64_t period = sim->period_ns();
   std::vector<double> sim_batches, loop_batches;
+  sim_batches.reserve(15);  // reserved: the counted region must not allocate for the figures
+  loop_batches.reserve(15);
   const int kBatch = 500;
   static ControlLoop sim_loop;
   sim_loop.start(hal_handle{&sim_hal_methods, sim_handle}, settings, callbacks);
@@ -119,8 +121,11 @@ int main(int argc, char** argv) {
   std::vector<bench::Figure> figures;
   figures.push_back({"tick.median", "ns", bench::median(tick_ns), "", NAN, NAN});
   figures.push_back({"tick.p99", "ns", bench::percentile(tick_ns, 99.0), "", NAN, NAN});
-  figures.push_back({"sim.period", "ns", sim_ns, "control period", period_ns, sim_ns / period_ns});
-  figures.push_back({"sim.speed", "x realtime", period_ns / sim_ns, "goal", 200.0, period_ns / sim_ns / 200.0});
+  // The simulation as this loop drives it (masters in effort mode, slaves holding); bench_sim
+  // times it with the arms at rest.
+  figures.push_back({"sim_under_gravity_hold.period", "ns", sim_ns, "control period", period_ns, sim_ns / period_ns});
+  figures.push_back({"sim_under_gravity_hold.speed", "x realtime", period_ns / sim_ns, "goal", 200.0,
+                     period_ns / sim_ns / 200.0});
   figures.push_back({"loop_and_sim.speed", "x realtime", period_ns / loop_ns, "goal", 200.0,
                      period_ns / loop_ns / 200.0});
   figures.push_back({"allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
