@@ -12,6 +12,7 @@
 #include "core/robot/arm_set.h"
 #include "sim_hal/sim_backend.h"
 #include "test/bench/bench_report.h"
+#include "test/bench/bench_setup.h"
 #include "test/support/alloc_counter.h"
 
 using namespace suture;
@@ -42,17 +43,8 @@ const hal_methods kFrozen = {HAL_INTERFACE_VERSION, "frozen", nullptr, frozen_re
 int main(int argc, char** argv) {
   const std::string out_dir = bench::out_dir_from_args(argc, argv);
   static Config config;
-  ConfigErrors errors;
-  if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
-    errors.print(stderr);
-    return 1;
-  }
   static ArmSet arms;
-  std::string error;
-  if (!load_arm_set(config, &arms, &error)) {
-    std::fprintf(stderr, "%s\n", error.c_str());
-    return 1;
-  }
+  if (!bench::load_shipped_arms(config, arms, "bench_loop")) return 1;
   static GravityHoldController controller;
   controller.arms = &arms;
   LoopCallbacks callbacks;

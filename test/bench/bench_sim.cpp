@@ -34,6 +34,7 @@
 #include "core/robot/arm_set.h"
 #include "sim_hal/sim_backend.h"
 #include "test/bench/bench_report.h"
+#include "test/bench/bench_setup.h"
 #include "test/support/alloc_counter.h"
 
 using namespace suture;
@@ -215,17 +216,8 @@ int main(int argc, char** argv) {
   const int batches = batches_from_args(argc, argv);
   for (int i = 1; i < argc; ++i) g_cpu_time = g_cpu_time || std::string(argv[i]) == "--cpu-time";
   static Config config;
-  ConfigErrors errors;
-  if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
-    errors.print(stderr);
-    return 1;
-  }
   static ArmSet arms;
-  std::string error;
-  if (!load_arm_set(config, &arms, &error)) {
-    std::fprintf(stderr, "bench_sim: %s\n", error.c_str());
-    return 1;
-  }
+  if (!bench::load_shipped_arms(config, arms, "bench_sim")) return 1;
   int arm_count = 0;
   for (int a = 0; a < HAL_ARM_COUNT; ++a) arm_count += arms.present[a] ? 1 : 0;
 
