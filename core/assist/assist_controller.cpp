@@ -76,7 +76,9 @@ void rebuild_plans(AssistController& c) {
   c.plan[1].path = extraction_path(c.plan[0].path, c.settings.extraction_sweep);
 }
 
-PairState pair_state(const AssistController& c, int pair, const hal_input_frame& in) {
+}  // namespace
+
+PairState assist_pair_state(const AssistController& c, int pair, const hal_input_frame& in) {
   PairState s;
   const ArmReading& m = c.reading[master_of(pair)];
   const ArmReading& p = c.reading[slave_of(pair)];
@@ -93,13 +95,15 @@ PairState pair_state(const AssistController& c, int pair, const hal_input_frame&
   return s;
 }
 
+namespace {
+
 void engage_pair(AssistController& c, int pair, ParadigmKind kind, const StitchPlan& plan, const hal_input_frame& in) {
   c.running[pair] = kind;
   c.engaged[pair] = true;
   stiffness_filter_reset(c.stiffness[pair]);
   impedance_reset(c.impedance[pair]);
   slave_ik_reset(c.ik[pair], c.reading[slave_of(pair)].q);
-  paradigm_ops(kind).engage(c.pair_params[pair], plan, pair_state(c, pair, in), &c.memory[pair]);
+  paradigm_ops(kind).engage(c.pair_params[pair], plan, assist_pair_state(c, pair, in), &c.memory[pair]);
 }
 
 void disengage_all(AssistController& c) {
@@ -397,7 +401,7 @@ bool assist_tick(void* context, const hal_input_frame& in, hal_output_frame& out
     const double k_target = phase_pair ? stiffness_for_phase(c.settings.stiffness, phase) : 0.0;
     if (k_target > 0.0) stiffness_filter_step(c.stiffness[pair], k_target, c.dt);
     const StitchPlan& plan = c.plan[phase_pair ? static_cast<int>(phase) : 0];
-    const PairState state = pair_state(c, pair, in);
+    const PairState state = assist_pair_state(c, pair, in);
     PairCommand& cmd = c.command[pair];
     cmd = paradigm_ops(c.running[pair]).step(c.pair_params[pair], plan, state, &c.memory[pair]);
     if (!cmd.slave_twist.allFinite()) {

@@ -134,6 +134,9 @@ bool assist_tick(void* controller, const hal_input_frame& in, hal_output_frame& 
 // in stitch selection). Returns kNone when the stitch was accepted and stored.
 StitchRejection assist_select_stitch(AssistController& controller, const StitchSelection& selection);
 
+// What a paradigm sees of pair `pair` this tick (valid after assist_tick's reading of the arms).
+PairState assist_pair_state(const AssistController& controller, int pair, const hal_input_frame& in);
+
 // The extraction path: the circle of the insertion path, continued from where insertion ends
 // by `sweep` rad.
 NeedlePath extraction_path(const NeedlePath& insertion, double sweep);

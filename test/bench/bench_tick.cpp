@@ -172,23 +172,6 @@ void estimate_arm(AssistController& c, int a, const hal_arm_input& in, MomentumO
   split->wrench += bench::now_ns() - t0;
 }
 
-PairState pair_state_of(const AssistController& c, int pair, const hal_input_frame& in) {
-  PairState s;
-  const ArmReading& m = c.reading[pair];
-  const ArmReading& p = c.reading[pair + 2];
-  s.dt = c.dt;
-  s.master = m.tip;
-  s.master_twist = m.twist;
-  s.master_wrench = -m.wrench;
-  s.gripper = m.q[HAL_MTM_GRIPPER_AXIS];
-  s.clutch = in.console.clutch;
-  s.slave_tip = p.tip;
-  s.jaw = p.q[HAL_PSM_JAW_AXIS];
-  s.needle_tip = needle_tip_world(c.needle_grasp[pair], p.tip);
-  s.fixture_stiffness = c.stiffness[pair].k;
-  return s;
-}
-
 double thread_cpu_ns() {
   timespec ts;
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -258,7 +241,7 @@ void time_parts(AssistController& c, const hal_input_frame& in, hal_output_frame
     for (int p = 0; p < kPairCount; ++p) {
       if (!c.engaged[p]) continue;
       const StitchPlan& plan = c.plan[extracting && p == 1 ? 1 : 0];
-      const PairCommand cmd = paradigm_ops(c.running[p]).step(c.pair_params[p], plan, pair_state_of(c, p, in), &memory[p]);
+      const PairCommand cmd = paradigm_ops(c.running[p]).step(c.pair_params[p], plan, assist_pair_state(c, p, in), &memory[p]);
       g_sink = g_sink + cmd.sigma;
     }
     t->paradigm.push_back(bench::now_ns() - t0);
