@@ -12,10 +12,10 @@
 #include "app/commands.h"
 #include "app/realtime.h"
 #include "core/assist/assist_config.h"
+#include "core/assist/assist_setup.h"
 #include "core/assist/assist_controller.h"
 #include "core/config/config.h"
 #include "core/loop/control_loop.h"
-#include "core/model/inverse_kinematics.h"
 #include "core/robot/arm_set.h"
 #include "sim_hal/sim_backend.h"
 
@@ -34,40 +34,6 @@ double wall_seconds() {
   timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-// PSM1's joints that put the believed needle tip at the start of the path: solved at the middle
-// of the path first, so the wrist is mid-range over the whole sweep.
-bool place_psm1_for_insertion(const AssistController& c, ArmSet& arms, const StitchSelection& selection,
-                              sim::SimBackend& sim, std::string* error) {
-  StitchFrame frame;
-  const StitchRejection rejection = make_stitch_frame(selection, c.settings.stitch, &frame);
-  if (rejection != StitchRejection::kNone) {
-    *error = std::string("the phantom's marks make no stitch: ") + stitch_rejection_text(rejection);
-    return false;
-  }
-  NeedlePath path;
-  path.radius = frame.radius;
-  path.base_angle = frame.base_angle;
-  path.insertion_angle = c.settings.insertion_angle;
-  path.extraction_angle = c.settings.extraction_angle;
-  const Pose jaw_in_needle_tip =
-      (c.needle_grasp[0].needle_in_tip * needle_tip_in_needle(c.needle_grasp[0].radius_m)).inverse();
-  const int psm = static_cast<int>(ArmId::kPSM1);
-  JointVector q = JointVector::Zero(arms.model[psm].dof);
-  q[2] = 0.12;
-  IkSettings ik;
-  ik.joints = 6;
-  for (double sigma : {0.5, 0.0}) {
-    const Pose target = arms.base_in_world[psm].inverse() * frame.frame * path.tip_pose(sigma) * jaw_in_needle_tip;
-    const IkResult r = solve_frame_pose(arms.model[psm], arms.workspace[psm], arms.tip_frame[psm], target, ik, q);
-    if (!r.converged) {
-      *error = "PSM1 cannot reach the stitch (IK residual " + std::to_string(r.position_error * 1e3) + " mm)";
-      return false;
-    }
-  }
-  sim.set_arm_state(psm, q, JointVector::Zero(q.size()));
-  return true;
 }
 
 struct Demo {
@@ -145,7 +111,14 @@ int demo_command(int argc, char** argv) {
   marks.insertion_point = world.tissue().insertion_mark_world;
   marks.extraction_point = world.tissue().extraction_mark_world;
   marks.insertion_finger = marks.extraction_finger = Vec3(0.0, 0.0, -1.0);
-  if (!place_psm1_for_insertion(assist, arms, marks, *sim, &error)) {
+  StitchPlan plan;
+  JointVector q;
+  if (!insertion_plan_for(settings, marks, &plan)) {
+    error = "the phantom's marks make no stitch";
+  } else if (insertion_start_joints(assist, arms, plan, &q, &error)) {
+    sim->set_arm_state(static_cast<int>(ArmId::kPSM1), q, JointVector::Zero(q.size()));
+  }
+  if (!error.empty()) {
     std::fprintf(stderr, "suture demo: %s\n", error.c_str());
     close_backend(backend);
     return 1;

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "core/assist/assist_setup.h"
 #include "core/estimation/slave_force.h"
 #include "core/loop/control_loop.h"
 #include "core/model/dynamics.h"
@@ -62,10 +63,7 @@ bool read_arm(AssistController& c, int a, const hal_arm_input& in, uint32_t* fau
 StitchPlan insertion_plan(const AssistController& c, const Pose& frame) {
   StitchPlan plan;
   plan.frame = frame;
-  plan.path.radius = c.stitch.radius;
-  plan.path.base_angle = c.stitch.base_angle;
-  plan.path.insertion_angle = c.settings.insertion_angle;
-  plan.path.extraction_angle = c.settings.extraction_angle;
+  plan.path = insertion_path(c.settings, c.stitch);
   return plan;
 }
 

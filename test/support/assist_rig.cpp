@@ -1,8 +1,9 @@
 #include "test/support/assist_rig.h"
 
+#include "core/assist/assist_setup.h"
+
 #include <cstdio>
 
-#include "core/model/inverse_kinematics.h"
 #include "core/model/kinematics.h"
 
 namespace suture::test_support {
@@ -87,49 +88,23 @@ StitchSelection marks_selection(const sim::World& world) {
 }
 
 bool planned_insertion(const AssistController& c, const StitchSelection& selection, StitchPlan* plan) {
-  StitchFrame frame;
-  if (make_stitch_frame(selection, c.settings.stitch, &frame) != StitchRejection::kNone) return false;
-  plan->frame = frame.frame;
-  plan->path = NeedlePath{};
-  plan->path.radius = frame.radius;
-  plan->path.base_angle = frame.base_angle;
-  plan->path.insertion_angle = c.settings.insertion_angle;
-  plan->path.extraction_angle = c.settings.extraction_angle;
-  return true;
+  return insertion_plan_for(c.settings, selection, plan);
 }
 
 bool solve_psm_poses(AssistRig& rig, int psm, const Pose* tip_in_world, int count, JointVector* q,
                      std::string* error) {
-  IkSettings ik;
-  ik.joints = 6;
-  for (int i = 0; i < count; ++i) {
-    const Pose target = rig.arms.base_in_world[psm].inverse() * tip_in_world[i];
-    const IkResult r = solve_frame_pose(rig.arms.model[psm], rig.arms.workspace[psm], rig.arms.tip_frame[psm], target, ik, *q);
-    if (!r.converged) {
-      char why[160];
-      std::snprintf(why, sizeof why, "IK pose %d of %d: %.3g m, %.3g rad off", i, count, r.position_error, r.angle_error);
-      *error = why;
-      return false;
-    }
-  }
-  return true;
+  return suture::solve_psm_poses(rig.arms, psm, tip_in_world, count, q, error);
 }
 
 bool place_psm1_at_path_start(AssistRig& rig, const StitchSelection& selection, std::string* error) {
-  AssistController& c = rig.assist;
   StitchPlan plan;
-  if (!planned_insertion(c, selection, &plan)) {
+  if (!planned_insertion(rig.assist, selection, &plan)) {
     *error = "the marks' stitch is refused";
     return false;
   }
-  const Pose jaw_in_needle_tip = (c.needle_grasp[0].needle_in_tip * needle_tip_in_needle(c.needle_grasp[0].radius_m)).inverse();
-  const int psm = static_cast<int>(ArmId::kPSM1);
-  JointVector q = JointVector::Zero(rig.arms.model[psm].dof);
-  q[2] = 0.12;
-  const Pose targets[2] = {plan.frame * plan.path.tip_pose(0.5) * jaw_in_needle_tip,
-                           plan.frame * plan.path.tip_pose(0.0) * jaw_in_needle_tip};
-  if (!solve_psm_poses(rig, psm, targets, 2, &q, error)) return false;
-  rig.sim->set_arm_state(psm, q, JointVector::Zero(q.size()));
+  JointVector q;
+  if (!insertion_start_joints(rig.assist, rig.arms, plan, &q, error)) return false;
+  rig.sim->set_arm_state(static_cast<int>(ArmId::kPSM1), q, JointVector::Zero(q.size()));
   return true;
 }
 

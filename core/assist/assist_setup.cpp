@@ -1,0 +1,57 @@
+#include "core/assist/assist_setup.h"
+
+#include <cstdio>
+
+#include "core/model/inverse_kinematics.h"
+
+namespace suture {
+
+NeedlePath insertion_path(const AssistSettings& settings, const StitchFrame& stitch) {
+  NeedlePath path;
+  path.radius = stitch.radius;
+  path.base_angle = stitch.base_angle;
+  path.insertion_angle = settings.insertion_angle;
+  path.extraction_angle = settings.extraction_angle;
+  return path;
+}
+
+bool insertion_plan_for(const AssistSettings& settings, const StitchSelection& selection, StitchPlan* plan) {
+  StitchFrame stitch;
+  if (make_stitch_frame(selection, settings.stitch, &stitch) != StitchRejection::kNone) return false;
+  plan->frame = stitch.frame;
+  plan->path = insertion_path(settings, stitch);
+  return true;
+}
+
+Pose jaw_pose_for_needle_tip(const NeedleGrasp& grasp, const Pose& needle_tip) {
+  return needle_tip * (grasp.needle_in_tip * needle_tip_in_needle(grasp.radius_m)).inverse();
+}
+
+bool solve_psm_poses(ArmSet& arms, int psm, const Pose* tip_in_world, int count, JointVector* q, std::string* error) {
+  IkSettings ik;
+  ik.joints = 6;
+  for (int i = 0; i < count; ++i) {
+    const Pose target = arms.base_in_world[psm].inverse() * tip_in_world[i];
+    const IkResult r = solve_frame_pose(arms.model[psm], arms.workspace[psm], arms.tip_frame[psm], target, ik, *q);
+    if (!r.converged) {
+      char why[160];
+      std::snprintf(why, sizeof why, "%s cannot reach pose %d of %d (IK %.3g m, %.3g rad off)", arm_name(psm), i + 1,
+                    count, r.position_error, r.angle_error);
+      *error = why;
+      return false;
+    }
+  }
+  return true;
+}
+
+bool insertion_start_joints(const AssistController& c, ArmSet& arms, const StitchPlan& plan, JointVector* q,
+                            std::string* error) {
+  const int psm = static_cast<int>(ArmId::kPSM1);
+  *q = JointVector::Zero(arms.model[psm].dof);
+  (*q)[2] = 0.12;  // inserted past the remote centre's safety depth
+  const Pose targets[2] = {jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * plan.path.tip_pose(0.5)),
+                           jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * plan.path.tip_pose(0.0))};
+  return solve_psm_poses(arms, psm, targets, 2, q, error);
+}
+
+}  // namespace suture
