@@ -6,5 +6,6 @@ namespace suture::app {
 int model_command(int argc, char** argv);
 int demo_command(int argc, char** argv);
 int fsm_command(int argc, char** argv);
+int study_command(int argc, char** argv);
 
 }  // namespace suture::app

@@ -16,6 +16,7 @@ constexpr Subcommand kSubcommands[] = {
     {"model", suture::app::model_command, "inspect a URDF: info, fk, jacobian, rnea, crba"},
     {"demo", suture::app::demo_command, "a short simulated run of the arms from a configuration"},
     {"fsm", suture::app::fsm_command, "print the password state machine's table"},
+    {"study", suture::app::study_command, "the simulated user study of the four paradigms (make run)"},
 };
 
 void usage(std::FILE* out) {

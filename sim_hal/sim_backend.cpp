@@ -107,6 +107,7 @@ SimBackendConfig sim_backend_config_from(const Config& config) {
   out.substeps = config.sim.substeps;
   out.realtime = config.sim.realtime;
   out.control_rate_hz = config.loop.rate_hz;
+  out.world_params.tissue.marks_separation_m = config.sim.marks_separation_m;
   return out;
 }
 

@@ -27,6 +27,7 @@ bool assist_settings_from(const Config& config, AssistSettings* s, std::string* 
   }
   s->console.password_timeout_s = a.password_timeout_s;
   s->touch.threshold_N = a.touch_threshold_N;
+  s->touch.tissue_stiffness_N_per_m = a.touch_tissue_stiffness_N_per_m;
   s->stitch.needle_radius_m = a.needle_radius_m;
   s->grasp.radius_m = a.needle_radius_m;
   s->grasp.grasp_angle_rad = a.needle_grasp_angle_rad;

@@ -54,4 +54,14 @@ bool insertion_start_joints(const AssistController& c, ArmSet& arms, const Stitc
   return solve_psm_poses(arms, psm, targets, 2, q, error);
 }
 
+Pose extraction_jaw_in_needle_tip(const NeedleGrasp& grasp, double grasp_angle_rad, double tilt_rad) {
+  NeedleGrasp at_angle = grasp;
+  at_angle.grasp_angle_rad = grasp_angle_rad;
+  update_needle_grasp(at_angle);
+  const Pose jaw = (at_angle.needle_in_tip * needle_tip_in_needle(at_angle.radius_m)).inverse();
+  const Pose to_wire{Mat3::Identity(), Vec3(0.0, 0.0, at_angle.wire_offset_along_jaw_m)};
+  const Pose tilt{Eigen::AngleAxisd(tilt_rad, Vec3::UnitY()).toRotationMatrix(), Vec3::Zero()};
+  return jaw * to_wire * tilt * to_wire.inverse();
+}
+
 }  // namespace suture

@@ -29,4 +29,10 @@ bool solve_psm_poses(ArmSet& arms, int psm, const Pose* tip_in_world, int count,
 bool insertion_start_joints(const AssistController& controller, ArmSet& arms, const StitchPlan& plan, JointVector* q,
                             std::string* error);
 
+// How the extracting jaw takes the emerged needle: `grasp_angle_rad` along the arc from the tip
+// (the controller's grasp with that angle), then tilted by `tilt_rad` about the jaw's y axis
+// through the point that holds the wire (an oblique grasp keeps the whole extraction sweep
+// inside the PSM's wrist range). Returns the jaw pose in the needle-tip frame.
+Pose extraction_jaw_in_needle_tip(const NeedleGrasp& grasp, double grasp_angle_rad, double tilt_rad);
+
 }  // namespace suture

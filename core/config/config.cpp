@@ -162,6 +162,8 @@ const ConfigKey kKeys[] = {
              "Pace the simulated clock to the wall clock; false runs as fast as possible."),
     bool_key("/sim/world", BIND(bool, sim.world), "true",
              "Simulate the tissue phantom, the needle in PSM1's jaw and the trocar force sensors."),
+    number_key("/sim/phantom/marks_separation_m", BIND(double, sim.marks_separation_m), "0.012", 0.001, 0.0175, "m",
+               "Distance between the phantom's two marked points (the stitch the study's subjects select)."),
 
     enum_key("/assist/insertion_paradigm", BIND(ParadigmChoice, assist.insertion_paradigm), kParadigmNames,
              "\"shared_mapping\"", "Paradigm that runs needle insertion (MTMR -> PSM1)."),
@@ -177,6 +179,9 @@ const ConfigKey kKeys[] = {
                "A partial password is dropped after this long without a closure."),
     number_key("/assist/touch_threshold_N", BIND(double, assist.touch_threshold_N), "0.5", 0.1, 10, "N",
                "rho_s: slave force norm that counts as touching the tissue during selection."),
+    number_key("/assist/touch_tissue_stiffness_N_per_m", BIND(double, assist.touch_tissue_stiffness_N_per_m), "0", 0,
+               1e6, "N/m",
+               "Tissue stiffness the touch corrects its indentation with (point moved back by force / k); 0: none."),
     number_key("/assist/needle_radius_m", BIND(double, assist.needle_radius_m), "0.00875", 0.002, 0.05, "m",
                "Needle radius r (GL-222: 17.5 mm external diameter)."),
     number_key("/assist/needle_grasp_angle_rad", BIND(double, assist.needle_grasp_angle_rad), "2.4", 0.5, 3.1,

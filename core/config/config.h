@@ -81,6 +81,7 @@ struct SimConfig {
   int substeps = 1;           // integration steps per control period
   bool realtime = false;      // pace the simulated clock to the wall clock
   bool world = true;          // simulate the tissue phantom, the needle and the trocar sensor
+  double marks_separation_m = 0.012;  // the phantom's two marks, this far apart
 };
 
 // The control paradigms of Sec. III-B, in the order of core/assist/paradigm.h's ParadigmKind.
@@ -94,6 +95,7 @@ struct AssistConfig {
   char extraction_password[8] = "LL";
   double password_timeout_s = 2.0;
   double touch_threshold_N = 0.5;      // rho_s
+  double touch_tissue_stiffness_N_per_m = 0.0;  // indentation correction of the touch; 0: none
   double needle_radius_m = 0.00875;    // GL-222: 17.5 mm external diameter
   double needle_grasp_angle_rad = 2.4; // where PSM1 holds the needle, along the arc from the tip
   double insertion_angle_rad = 0.15;   // beta_i

@@ -8,6 +8,15 @@ void touch_reset(TouchSelection& t) {
   t.rejection = StitchRejection::kNone;
 }
 
+namespace {
+
+Vec3 surface_point(const TouchSettings& s, const Pose& tip, double force_norm_N) {
+  if (!(s.tissue_stiffness_N_per_m > 0.0)) return tip.p;
+  return tip.p - tip.R.col(2) * (force_norm_N / s.tissue_stiffness_N_per_m);
+}
+
+}  // namespace
+
 TouchResult touch_update(TouchSelection& t, const Pose& tip, double force_norm_N) {
   const bool pressing = force_norm_N > t.settings.threshold_N;
   t.above = pressing ? t.above + 1 : 0;
@@ -15,7 +24,7 @@ TouchResult touch_update(TouchSelection& t, const Pose& tip, double force_norm_N
   switch (t.stage) {
     case TouchStage::kWaitInsertion:
       if (!touched) return TouchResult::kNothing;
-      t.selection.insertion_point = tip.p;
+      t.selection.insertion_point = surface_point(t.settings, tip, force_norm_N);
       t.selection.insertion_finger = tip.R.col(2);
       t.stage = TouchStage::kWaitRelease;
       return TouchResult::kInsertionRecorded;
@@ -27,7 +36,7 @@ TouchResult touch_update(TouchSelection& t, const Pose& tip, double force_norm_N
       return TouchResult::kNothing;
     case TouchStage::kWaitExtraction: {
       if (!touched) return TouchResult::kNothing;
-      t.selection.extraction_point = tip.p;
+      t.selection.extraction_point = surface_point(t.settings, tip, force_norm_N);
       t.selection.extraction_finger = tip.R.col(2);
       t.rejection = make_stitch_frame(t.selection, t.limits, &t.frame);
       if (t.rejection == StitchRejection::kNone) {

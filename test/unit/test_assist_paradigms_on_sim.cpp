@@ -23,6 +23,7 @@
 #include <string>
 
 #include "core/assist/assist_controller.h"
+#include "core/assist/assist_setup.h"
 #include "core/assist/twist_math.h"
 #include "core/stitch/needle_grasp.h"
 #include "sim_hal/sim_backend.h"
@@ -416,17 +417,6 @@ struct ExtractionSetup {
   double psm2_grasp_tilt = 0.6;
 };
 
-Pose psm2_jaw_in_needle_tip(const NeedleGrasp& controller_grasp, const ExtractionSetup& setup) {
-  NeedleGrasp grasp = controller_grasp;
-  grasp.grasp_angle_rad = setup.psm2_grasp_angle;
-  update_needle_grasp(grasp);
-  const Pose jaw = (grasp.needle_in_tip * needle_tip_in_needle(grasp.radius_m)).inverse();
-  // Tilted about the jaw's y axis through the point that holds the wire.
-  const Pose to_wire{Mat3::Identity(), Vec3(0.0, 0.0, grasp.wire_offset_along_jaw_m)};
-  const Pose tilt{Eigen::AngleAxisd(setup.psm2_grasp_tilt, Vec3::UnitY()).toRotationMatrix(), Vec3::Zero()};
-  return jaw * to_wire * tilt * to_wire.inverse();
-}
-
 void run_extraction(ParadigmKind extraction) {
   const ExtractionSetup setup;
   AssistSettings settings;
@@ -449,7 +439,7 @@ void run_extraction(ParadigmKind extraction) {
   ASSERT_TRUE(test_support::planned_insertion(rig.assist, marks, &insertion));
   StitchPlan extraction_plan = insertion;
   extraction_plan.path = extraction_path(insertion.path, settings.extraction_sweep);
-  const Pose jaw2 = psm2_jaw_in_needle_tip(rig.assist.needle_grasp[0], setup);
+  const Pose jaw2 = extraction_jaw_in_needle_tip(rig.assist.needle_grasp[0], setup.psm2_grasp_angle, setup.psm2_grasp_tilt);
   const Pose targets[2] = {extraction_plan.frame * extraction_plan.path.tip_pose(0.5) * jaw2,
                            extraction_plan.frame * extraction_plan.path.tip_pose(0.0) * jaw2};
   JointVector q = JointVector::Zero(rig.arms.model[kPSM2].dof);

@@ -92,6 +92,20 @@ TEST(TouchSelection, RecordsBothPointsAndBuildsTheFrame) {
   EXPECT_NEAR((t.frame.frame.R.col(2) - Vec3(0, 0, 1)).norm(), 0.0, 1e-12);
 }
 
+// A tissue of stiffness k is indented by F / k when the force reaches rho_s: the point recorded
+// is the tip moved back along its finger by that, the surface where the touch began.
+TEST(TouchSelection, CorrectsThePointForTheTissueIndentation) {
+  TouchSelection t;
+  t.settings.tissue_stiffness_N_per_m = 500.0;
+  touch_reset(t);
+  const double force = 0.8;
+  const Pose pressed = touching_pose(Vec3(0.004, 0.001, -0.1));
+  for (int k = 0; k < 10; ++k) touch_update(t, pressed, force);
+  const Vec3 expected = pressed.p - pressed.R.col(2) * (force / 500.0);
+  EXPECT_NEAR((t.selection.insertion_point - expected).norm(), 0.0, 1e-15);
+  EXPECT_NEAR(t.selection.insertion_point.z() - pressed.p.z(), (force / 500.0) * -pressed.R.col(2).z(), 1e-15);
+}
+
 TEST(TouchSelection, RefusesPointsFartherApartThanTheNeedleAndStartsOver) {
   TouchSelection t;
   touch_reset(t);

@@ -1,0 +1,81 @@
+// One trial of the simulated user study: a subject stitches once with one paradigm.
+//
+//   1. Selection session: the surgeon types the selection password, presses coag and touches
+//      the phantom's two marks with PSM1's closed jaw (telemanipulated); the controller's
+//      force-based selection records the two points and their finger directions.
+//   2. Stitch session: the needle is in PSM1's jaw at the start of the selected stitch (the
+//      loading and approach are set-up, placed with the subject's start error; see
+//      docs/results.md), PSM2 waits open beside the exit. The selected stitch is carried over,
+//      then insertion with the paradigm, the hand-over of the needle to PSM2 (telemanipulated),
+//      and extraction with the paradigm.
+//
+// Each session is a fresh controller and simulated robot (allocated at its start, as a
+// controller starts), run through the real control loop tick by tick with the surgeon's update
+// between ticks. Success is judged from the simulated needle: it passed through the tissue,
+// entering and leaving within the tolerance of the marks.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "app/study/study_log.h"
+#include "core/assist/assist_controller.h"
+#include "core/config/config.h"
+#include "sim_hal/surgeon/subject.h"
+#include "sim_hal/world.h"
+
+namespace suture::app {
+
+struct StudySetup {
+  Config config;                 // the run's configuration (rate, arms, phantom, assist)
+  AssistSettings settings;       // from config; the paradigm is set per trial
+  sim::WorldParams world;        // the phantom
+  double success_tolerance_m = 0.002;   // entry and exit within this of their marks
+  double phase_timeout_s = 30.0;
+  // How PSM2 takes the emerged needle (see extraction_jaw_in_needle_tip).
+  double handover_grasp_angle_rad = 0.6;
+  double handover_grasp_tilt_rad = 0.6;
+  double handover_backoff_m = 0.006;     // PSM2 waits this far back along its jaw axis
+  int log_decimation = 2;                // ticks between telemetry records (100 Hz at the paper's 200 Hz)
+};
+
+// The outcome of one phase (insertion or extraction).
+struct PhaseOutcome {
+  bool run = false;              // the phase was started
+  bool completed = false;        // the paradigm finished its path, or the surgeon judged it done
+  double time_s = 0.0;           // coag down to completion (or to the timeout)
+  PhaseMetrics controller;       // the controller's metrics (Sec. V): estimated force, belief path
+  double true_fnt_mean_N = 0.0;  // the simulated tissue's out-of-tangent force on the needle
+  double true_fnt_max_N = 0.0;
+  double true_path_rms_m = 0.0;  // the simulated needle tip against the planned circle
+};
+
+struct TrialResult {
+  int subject = 0;
+  int trial = 0;                 // over the study
+  int order = 0;                 // position in this subject's paradigm order
+  ParadigmKind paradigm = ParadigmKind::kTelemanipulation;
+  bool needle_displaced = false; // failure modes drawn for this trial
+  double needle_displacement_rad = 0.0;
+  bool bad_selection = false;
+  bool stitch_accepted = false;
+  int selection_attempts = 0;
+  double touch_error_m[2] = {0.0, 0.0};  // recorded points from their marks
+  PhaseOutcome insertion, extraction;
+  bool exited = false;
+  bool passed_through = false;
+  double entry_error_m = -1.0;   // from the insertion mark (-1: never entered)
+  double exit_error_m = -1.0;
+  bool success = false;
+  bool faulted = false;
+  std::string failure;           // why it failed ("" on success)
+  double sim_time_s = 0.0;       // simulated time of both sessions
+  uint64_t ticks = 0;
+};
+
+// Runs one trial. false only when the set-up itself fails (*error says why); a failed stitch is
+// a result, not an error.
+bool run_trial(const StudySetup& setup, const sim::SubjectParams& subject, ParadigmKind paradigm, int trial, int order,
+               StudyLog* log, TrialResult* result, std::string* error);
+
+}  // namespace suture::app

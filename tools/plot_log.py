@@ -1,0 +1,197 @@
+#!/usr/bin/env python3
+"""Plots from a suture LCM log: the figures of the study (docs/results.md), or of any run.
+
+usage: tools/plot_log.py LOG [--out DIR] [--types DIR]
+
+Reads the log with LCM's Python EventLog and the generated types (build/gen/python by default),
+and writes PNG files into DIR (default: the log's folder):
+  fnt_along_sigma.png   out-of-tangent force of the active slave along sigma, per paradigm
+                        (insertion and extraction), in the manner of the paper's Fig. 7
+  tip_path.png          the needle tip in the stitch frame (x_s, z_s) against the planned circle,
+                        insertion and extraction, per paradigm (Fig. 8)
+  time_force_bars.png   time per stitch and mean out-of-tangent force per paradigm, mean and sd
+                        over the trials' assist/metrics messages (Fig. 9)
+Any log with assist/status and PSM1/state or PSM2/state gives the first two; a log without
+study/trial events is one trial of the paradigm its status reports.
+"""
+import argparse
+import math
+import os
+import sys
+
+PARADIGMS = ["telemanipulation", "supervised", "shared_vf", "shared_mapping"]
+COLORS = {"telemanipulation": "tab:red", "supervised": "tab:blue", "shared_vf": "tab:orange",
+          "shared_mapping": "tab:green"}
+INSERTION_ACTIVE, EXTRACTION_ACTIVE = 5, 7   # suture::FsmState
+
+
+def quat_to_matrix(q):
+    w, x, y, z = q
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+
+
+def matmul(a, b):
+    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
+def out_of_tangent(tip_R, force):
+    # |components of f along the tip frame's y and z| (x is the needle's tangent)
+    fy = sum(tip_R[k][1] * force[k] for k in range(3))
+    fz = sum(tip_R[k][2] * force[k] for k in range(3))
+    return math.hypot(fy, fz)
+
+
+def read_log(path, types_dir):
+    sys.path.insert(0, types_dir)
+    try:
+        import lcm
+        from suture_msgs import assist_status_t, slave_state_t, stitch_t, stitch_metrics_t
+    except ImportError as e:
+        sys.exit("plot_log.py: cannot import LCM or the generated types from %s (%s): run `make msgs-gen`" %
+                 (types_dir, e))
+    try:
+        from suture_msgs import study_trial_t
+    except ImportError:
+        study_trial_t = None
+    try:
+        log = lcm.EventLog(path, "r")
+    except Exception as e:  # noqa: BLE001 - LCM raises plain IOError/ValueError
+        sys.exit("plot_log.py: %s: cannot read the log: %s" % (path, e))
+    samples = []     # (paradigm, phase, sigma, fnt, x_s, z_s)
+    metrics = []     # (paradigm, phase, time_s, fnt_mean)
+    radius = None
+    status = None
+    current_paradigm = None
+    for event in log:
+        ch = event.channel
+        try:
+            if ch == "assist/status":
+                status = assist_status_t.decode(event.data)
+            elif ch == "assist/stitch":
+                radius = stitch_t.decode(event.data).radius
+            elif ch == "assist/metrics":
+                m = stitch_metrics_t.decode(event.data)
+                metrics.append((PARADIGMS[m.paradigm], m.phase, m.time_s, m.fnt_mean, m.stitch_index))
+            elif ch == "study/trial" and study_trial_t is not None:
+                t = study_trial_t.decode(event.data)
+                current_paradigm = PARADIGMS[t.paradigm]
+            elif ch in ("PSM1/state", "PSM2/state") and status is not None:
+                s = slave_state_t.decode(event.data)
+                active = status.fsm_state in (INSERTION_ACTIVE, EXTRACTION_ACTIVE)
+                phase = 1 if status.fsm_state == EXTRACTION_ACTIVE else 0
+                if not active or not s.needle_valid or (s.arm - 2) != phase:
+                    continue
+                stitch_R = quat_to_matrix(status.stitch_orientation)
+                tip_R = matmul(stitch_R, quat_to_matrix(s.needle_orientation))
+                paradigm = PARADIGMS[status.paradigm] if current_paradigm is None else current_paradigm
+                samples.append((paradigm, phase, status.sigma, out_of_tangent(tip_R, s.fused_force),
+                                s.needle_position[0], s.needle_position[2]))
+        except (ValueError, IndexError):
+            print("plot_log.py: %s: skipped a message on %s that does not decode" % (path, ch), file=sys.stderr)
+    return samples, metrics, radius
+
+
+def plot(samples, metrics, radius, out_dir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    present = [p for p in PARADIGMS if any(s[0] == p for s in samples)]
+    written = []
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for phase, ax in enumerate(axes):
+        for p in present:
+            pts = [(s[2], s[3]) for s in samples if s[0] == p and s[1] == phase]
+            if pts:
+                ax.plot([a for a, _ in pts], [b for _, b in pts], ".", ms=1.5, alpha=0.4, color=COLORS[p], label=p)
+        ax.set_title(["insertion", "extraction"][phase])
+        ax.set_xlabel("sigma")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("out-of-tangent force f_nt (N)")
+    axes[0].legend(markerscale=8, fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out_dir, "fnt_along_sigma.png")
+    fig.savefig(path, dpi=120)
+    written.append(path)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for phase, ax in enumerate(axes):
+        if radius:
+            n = 200
+            ax.plot([1e3 * radius * math.cos(2 * math.pi * k / n) for k in range(n + 1)],
+                    [1e3 * radius * math.sin(2 * math.pi * k / n) for k in range(n + 1)], "k-", lw=0.8,
+                    label="needle circle (plan)")
+        for p in present:
+            pts = [(s[4], s[5]) for s in samples if s[0] == p and s[1] == phase]
+            if pts:
+                ax.plot([1e3 * a for a, _ in pts], [1e3 * b for _, b in pts], ".", ms=1.0, alpha=0.4,
+                        color=COLORS[p], label=p)
+        ax.set_title("needle tip, " + ["insertion", "extraction"][phase])
+        ax.set_xlabel("x_s (mm)")
+        ax.set_ylabel("z_s (mm)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].legend(markerscale=8, fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(out_dir, "tip_path.png")
+    fig.savefig(path, dpi=120)
+    written.append(path)
+    plt.close(fig)
+
+    if metrics:
+        def mean_sd(values):
+            if not values:
+                return 0.0, 0.0
+            m = sum(values) / len(values)
+            sd = math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1)) if len(values) > 1 else 0.0
+            return m, sd
+        names = [p for p in PARADIGMS if any(m[0] == p for m in metrics)]
+        per_stitch = {}
+        for p, phase, t, f, index in metrics:
+            entry = per_stitch.setdefault((p, index), [0.0, []])
+            entry[0] += t
+            entry[1].append(f)
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        for ax, what, label in ((axes[0], 0, "time per stitch (s)"), (axes[1], 1, "mean f_nt (N)")):
+            stats = []
+            for p in names:
+                vals = [v[0] if what == 0 else sum(v[1]) / len(v[1]) for (q, _), v in per_stitch.items() if q == p]
+                stats.append(mean_sd(vals))
+            ax.bar(range(len(names)), [m for m, _ in stats], yerr=[sd for _, sd in stats], capsize=4,
+                   color=[COLORS[p] for p in names])
+            ax.set_xticks(range(len(names)))
+            ax.set_xticklabels(names, rotation=20, fontsize=8)
+            ax.set_ylabel(label)
+            ax.grid(axis="y", alpha=0.3)
+        fig.tight_layout()
+        path = os.path.join(out_dir, "time_force_bars.png")
+        fig.savefig(path, dpi=120)
+        written.append(path)
+        plt.close(fig)
+    return written
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("log")
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--types", default=os.path.join(here, "..", "build", "gen", "python"))
+    args = parser.parse_args()
+    if not os.path.isfile(args.log):
+        sys.exit("plot_log.py: %s: no such log file" % args.log)
+    out_dir = args.out or os.path.dirname(os.path.abspath(args.log))
+    os.makedirs(out_dir, exist_ok=True)
+    samples, metrics, radius = read_log(args.log, args.types)
+    if not samples:
+        sys.exit("plot_log.py: %s: no insertion or extraction samples (assist/status with PSM1/state or PSM2/state)"
+                 % args.log)
+    for path in plot(samples, metrics, radius, out_dir):
+        print("plot: " + path)
+
+
+if __name__ == "__main__":
+    main()
