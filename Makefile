@@ -1,7 +1,7 @@
 # The project's one entry point. Every target a user needs is here; there is no other build layer.
 #
 #   make            build everything into build/
-#   make run        the main job on the simulated HAL (installs missing dependencies first)
+#   make run        the main job: the simulated user study (out/study/; installs what it needs first)
 #   make test       every test binary, ending with "N passed, N failed"
 #   make bench      the benchmarks; figures go to build/bench/*.json
 #   make deps       install the Debian packages the project needs
@@ -96,8 +96,9 @@ deps:
 	@tools/install_deps.sh
 
 run: check-deps
-	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE)
-	$(SUTURE) demo --config config/default.json
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) msgs-gen
+	$(SUTURE) study --config config/study.json --out out/study
+	@tools/plot_study.sh out/study
 
 test: check-deps
 	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS)

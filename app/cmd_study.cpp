@@ -116,8 +116,9 @@ int parse_options(int argc, char** argv, StudyOptions* o) {
     } else if (!std::strcmp(a, "--quiet")) {
       o->quiet = true;
     } else {
-      std::fprintf(stderr, "suture study: %s '%s'\n%s", has_value || a[0] != '-' ? "unknown argument" : "missing value for",
-                   a, kUsage);
+      const bool needs_value = !std::strcmp(a, "--config") || !std::strcmp(a, "--subjects") || !std::strcmp(a, "--seed") ||
+                               !std::strcmp(a, "--paradigms") || !std::strcmp(a, "--out");
+      std::fprintf(stderr, "suture study: %s '%s'\n%s", needs_value ? "missing value for" : "unknown argument", a, kUsage);
       return 2;
     }
   }

@@ -18,3 +18,5 @@ as_root apt-get install -y -q --no-install-recommends "${DEBIAN_PACKAGES[@]}"
 
 # The Python LCM module: the interop test and the host tools decode messages with it.
 "$(dirname "$0")/install_lcm_python.sh" || echo "suture: warning: Python lcm module not installed; the Python interop test will say it skipped"
+# matplotlib: the study's plots (tools/plot_log.py, run by `make run`).
+"$(dirname "$0")/install_plot_deps.sh" || echo "suture: warning: matplotlib not installed; make run will skip the plots"

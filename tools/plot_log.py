@@ -43,6 +43,21 @@ def out_of_tangent(tip_R, force):
     return math.hypot(fy, fz)
 
 
+def path_abscissa(angles, phase, tip):
+    """sigma of the point of the planned circle nearest a tip (stitch frame), for paradigms that
+    report none (telemanipulation). Eq. (2): the tip angle is theta_i - beta sigma in the x_s-z_s
+    plane; extraction continues from the insertion's end through pi - beta_e."""
+    base, before, after = angles
+    theta_i = base / 2 + before - math.pi / 2
+    beta = base + before + after
+    alpha = math.atan2(tip[2], tip[0])
+    if phase == 0:
+        return (theta_i - alpha) / beta
+    sweep = math.pi - after
+    start = theta_i - beta
+    return ((start - alpha) % (2 * math.pi)) / sweep
+
+
 def read_log(path, types_dir):
     sys.path.insert(0, types_dir)
     try:
@@ -62,6 +77,7 @@ def read_log(path, types_dir):
     samples = []     # (paradigm, phase, sigma, fnt, x_s, z_s)
     metrics = []     # (paradigm, phase, time_s, fnt_mean)
     radius = None
+    angles = None    # base, insertion, extraction angles of the stitch (assist/stitch)
     status = None
     current_paradigm = None
     for event in log:
@@ -70,7 +86,9 @@ def read_log(path, types_dir):
             if ch == "assist/status":
                 status = assist_status_t.decode(event.data)
             elif ch == "assist/stitch":
-                radius = stitch_t.decode(event.data).radius
+                st = stitch_t.decode(event.data)
+                radius = st.radius
+                angles = (st.base_angle, st.insertion_angle, st.extraction_angle)
             elif ch == "assist/metrics":
                 m = stitch_metrics_t.decode(event.data)
                 metrics.append((PARADIGMS[m.paradigm], m.phase, m.time_s, m.fnt_mean, m.stitch_index))
@@ -86,7 +104,10 @@ def read_log(path, types_dir):
                 stitch_R = quat_to_matrix(status.stitch_orientation)
                 tip_R = matmul(stitch_R, quat_to_matrix(s.needle_orientation))
                 paradigm = PARADIGMS[status.paradigm] if current_paradigm is None else current_paradigm
-                samples.append((paradigm, phase, status.sigma, out_of_tangent(tip_R, s.fused_force),
+                sigma = status.sigma
+                if paradigm == "telemanipulation" and angles is not None:
+                    sigma = path_abscissa(angles, phase, s.needle_position)
+                samples.append((paradigm, phase, sigma, out_of_tangent(tip_R, s.fused_force),
                                 s.needle_position[0], s.needle_position[2]))
         except (ValueError, IndexError):
             print("plot_log.py: %s: skipped a message on %s that does not decode" % (path, ch), file=sys.stderr)
