@@ -6,5 +6,9 @@ namespace suture::app {
 int model_command(int argc, char** argv);
 int demo_command(int argc, char** argv);
 int fsm_command(int argc, char** argv);
+int run_command(int argc, char** argv);
+int master_command(int argc, char** argv);
+int slave_command(int argc, char** argv);
+int replay_command(int argc, char** argv);
 
 }  // namespace suture::app

@@ -16,6 +16,10 @@ constexpr Subcommand kSubcommands[] = {
     {"model", suture::app::model_command, "inspect a URDF: info, fk, jacobian, rnea, crba"},
     {"demo", suture::app::demo_command, "a short simulated run of the arms from a configuration"},
     {"fsm", suture::app::fsm_command, "print the password state machine's table"},
+    {"run", suture::app::run_command, "the controller, both sides in one process, published on LCM"},
+    {"master", suture::app::master_command, "the master side of a split run (MTMs), over LCM"},
+    {"slave", suture::app::slave_command, "the slave side of a split run (PSMs and the assist), over LCM"},
+    {"replay", suture::app::replay_command, "play an LCM log back onto the bus"},
 };
 
 void usage(std::FILE* out) {

@@ -184,7 +184,9 @@ Verdict check_message(const suture_msgs_master_state_t& m, const ContentLimits& 
   Checker c(limits);
   c.header(m).arm(m.arm, kMasterArmLo, kMasterArmHi).length(m.count, 8, "axis count beyond 8");
   c.finite(m.position, 8, "joint position not finite").finite(m.velocity, 8, "joint velocity not finite");
-  c.finite(m.effort, 8, "joint effort not finite").finite(m.pose_position, 3, "pose position not finite");
+  c.finite(m.effort, 8, "joint effort not finite");
+  for (int i = 0; i < 8; ++i) c.range(m.axis_status[i], 0, 0xFF, "unknown axis status bits");
+  c.finite(m.pose_position, 3, "pose position not finite");
   c.quaternion(m.pose_orientation, "pose orientation is not a unit quaternion");
   c.finite(m.twist, 6, "twist not finite").finite(m.gripper, "gripper not finite");
   c.finite(m.hand_wrench, 6, "hand wrench not finite");
@@ -214,7 +216,8 @@ Verdict check_message(const suture_msgs_master_command_t& m, const ContentLimits
   c.finite(m.reference_position, 3, "reference position not finite");
   c.quaternion(m.reference_orientation, "reference orientation is not a unit quaternion");
   c.finite(m.reference_twist, 6, "reference twist not finite");
-  c.at_least(m.stiffness, 0.0, "negative or non-finite stiffness").at_least(m.damping, 0.0, "negative or non-finite damping");
+  c.at_least(m.stiffness, 0.0, "negative or non-finite stiffness").finite(m.stiffness_rate, "stiffness rate not finite");
+  c.at_least(m.alpha_peak, 0.0, "negative or non-finite alpha_peak").at_least(m.damping, 0.0, "negative or non-finite damping");
   return c.verdict();
 }
 
@@ -321,6 +324,22 @@ int Bus::handle_pending(int max) {
   int n = 0;
   while (n < max && handle(0) > 0) ++n;
   return n;
+}
+
+bool BusThread::start(Bus& bus, int timeout_ms) {
+  if (thread_.joinable() || !bus.is_open()) return false;
+  stop_ = false;
+  const int timeout = timeout_ms > 0 ? timeout_ms : 1;
+  thread_ = std::thread([this, &bus, timeout] {
+    while (!stop_.load(std::memory_order_acquire)) bus.handle(timeout);
+  });
+  return true;
+}
+
+void BusThread::stop() {
+  if (!thread_.joinable()) return;
+  stop_.store(true, std::memory_order_release);
+  thread_.join();
 }
 
 // ---------------------------------------------------------------- publisher

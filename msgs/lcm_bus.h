@@ -23,10 +23,12 @@
 
 #include <lcm/lcm.h>
 
+#include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "hal/hal.h"
 #include "suture_msgs_assist_status_t.h"
@@ -217,6 +219,21 @@ class Bus {
   std::string url_;
   ClockFn clock_ = realtime_clock_ns;
   void* clock_context_ = nullptr;
+};
+
+// Dispatches a bus from a thread of its own (Bus::handle every timeout_ms until stopped): the
+// receive side of a process whose control tick makes no system call for LCM. Subscriber
+// handlers then run in this thread; hand their messages to the tick through msgs::Mailbox.
+class BusThread {
+ public:
+  ~BusThread() { stop(); }
+  bool start(Bus& bus, int timeout_ms = 20);
+  void stop();
+  bool running() const { return thread_.joinable(); }
+
+ private:
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
 };
 
 // ---- Publisher ----

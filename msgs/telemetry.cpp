@@ -60,7 +60,7 @@ bool Telemetry::open(Bus& bus, const TelemetrySettings& settings, std::string* e
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
     if (!joint_state_[a].open(bus, channel::measured_js(a), error)) return false;
   }
-  if (!loop_stats_.open(bus, channel::kLoopStats, error)) return false;
+  if (!loop_stats_.open(bus, settings_.loop_stats_channel, error)) return false;
   std::memset(&joint_state_msg_, 0, sizeof joint_state_msg_);
   std::memset(&loop_stats_msg_, 0, sizeof loop_stats_msg_);
   ticks_ = snapshots_ = 0;
@@ -203,9 +203,9 @@ LoopCallbacks LoopWithTelemetry::loop_callbacks() {
 
 // ---------------------------------------------------------------- assist messages
 
-bool AssistPublisher::open(Bus& bus, std::string* error) {
+bool AssistPublisher::open(Bus& bus, std::string* error, const char* faults_channel) {
   return status.open(bus, channel::kAssistStatus, error) && stitch.open(bus, channel::kAssistStitch, error) &&
-         metrics.open(bus, channel::kAssistMetrics, error) && faults.open(bus, channel::kFaults, error);
+         metrics.open(bus, channel::kAssistMetrics, error) && faults.open(bus, faults_channel, error);
 }
 
 bool AssistPublisher::publish_status(const AssistStatusReport& r) {

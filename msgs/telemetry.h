@@ -48,6 +48,7 @@ struct TelemetrySettings {
   bool loop_stats = true;       // loop/stats
   bool deferred = false;        // see the header comment
   uint32_t queue_depth = 64;    // deferred: snapshots the ring holds (rounded up to a power of 2)
+  const char* loop_stats_channel = channel::kLoopStats;  // one per process ("master/loop/stats", ...)
 };
 
 class Telemetry {
@@ -160,7 +161,9 @@ struct FaultReport {
 
 class AssistPublisher {
  public:
-  bool open(Bus& bus, std::string* error);
+  // faults_channel: "faults" for a one-process run; the two sides of a split run each publish
+  // on their own ("master/faults", "slave/faults"), so every channel has one sequence.
+  bool open(Bus& bus, std::string* error, const char* faults_channel = channel::kFaults);
   bool publish_status(const AssistStatusReport& report);
   bool publish_stitch(const StitchReport& report);
   bool publish_metrics(const MetricsReport& report);

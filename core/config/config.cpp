@@ -133,6 +133,17 @@ const ConfigKey kKeys[] = {
     enum_key("/hal/backend", BIND(HalBackend, hal.backend), kHalBackendNames, "\"sim\"",
              "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
 
+    string_key("/lcm/url", BIND(char[kConfigPathLength], lcm.url), "\"udpm://239.255.76.67:7667?ttl=0\"",
+             "LCM URL of the bus (ttl=0: this host only; ttl=1 and a multicast route for two hosts)."),
+    number_key("/lcm/master_state_max_age_s", BIND(double, lcm.master_state_max_age_s), "0.005", 0.0005, 10, "s",
+               "suture slave: master state older than this is lost: slaves hold, the assist faults."),
+    number_key("/lcm/master_command_max_age_s", BIND(double, lcm.master_command_max_age_s), "0.005", 0.0005, 10,
+               "s", "suture master: a command older than this is lost: the master's amplifiers go off."),
+    number_key("/lcm/telemetry_rate_hz", BIND(double, lcm.telemetry_rate_hz), "1000", 1, 5000, "Hz",
+               "Rate of the published arm states and status (at most the loop rate: every tick)."),
+    bool_key("/lcm/deferred_telemetry", BIND(bool, lcm.deferred_telemetry), "true",
+             "Publish telemetry from a worker thread (the tick only copies); false: in the tick."),
+
     number_key("/loop/rate_hz", BIND(double, loop.rate_hz), "1000", 50, 5000, "Hz",
                "Control loop rate."),
     int_key("/loop/max_consecutive_overruns", BIND(int, loop.max_consecutive_overruns), "10", 1,

@@ -51,6 +51,15 @@ struct HalConfig {
   HalBackend backend = HalBackend::kSim;
 };
 
+// LCM messaging (msgs/, docs/lcm.md): the bus and the split master/slave run.
+struct LcmConfig {
+  char url[kConfigPathLength] = "udpm://239.255.76.67:7667?ttl=0";
+  double master_state_max_age_s = 0.005;     // the slave holds when the master state is older
+  double master_command_max_age_s = 0.005;   // the master disables when the command is older
+  double telemetry_rate_hz = 1000.0;         // capped at the loop rate: every tick by default
+  bool deferred_telemetry = true;            // publish from a worker thread, not in the tick
+};
+
 struct RealtimeConfig {
   bool enabled = false;       // SCHED_FIFO etc. only when true
   int priority = 80;          // SCHED_FIFO priority, 1..99
@@ -112,6 +121,7 @@ struct AssistConfig {
 struct Config {
   char source_file[kConfigPathLength] = {};  // the file label it was read from
   HalConfig hal;
+  LcmConfig lcm;
   LoopConfig loop;
   ArmConfig arms[kArmCount] = {              // indexed by ArmId
       {true, {}, "handle"}, {true, {}, "handle"}, {true, {}, "tool_tip"}, {true, {}, "tool_tip"}};

@@ -221,7 +221,7 @@ TEST(ConfigErrors, UnknownKeys) {
   EXPECT_EQ(c.loop.rate_hz, 123.0);
   EXPECT_EQ(errors.size(), 4u) << all(errors);
   EXPECT_TRUE(has_error(errors, "test.json: /hall: unknown key",
-                        "expected one of: hal, loop, arms, world, sim"));
+                        "expected one of: hal, lcm, loop, arms, world, sim"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/rate: unknown key",
                         "expected one of: rate_hz, max_consecutive_overruns, realtime"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/realtime/prio: unknown key",

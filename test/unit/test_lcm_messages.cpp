@@ -92,6 +92,7 @@ void sample(suture_msgs_master_state_t& m) {
     m.twist[i] = 0.001 * i;
     m.hand_wrench[i] = 0.5 * i;
   }
+  m.axis_status[2] = HAL_AXIS_STALE;
   m.gripper = 0.3;
   m.coag = 1;
   m.camera_plus = 1;
@@ -131,6 +132,8 @@ void sample(suture_msgs_master_command_t& m) {
   std::memcpy(m.reference_orientation, q, sizeof q);
   for (int i = 0; i < 6; ++i) m.reference_twist[i] = 0.1 - 0.05 * i;
   m.stiffness = 250.0;
+  m.stiffness_rate = 40.0;
+  m.alpha_peak = 0.08;
   m.damping = 5.0;
 }
 void sample(suture_msgs_assist_status_t& m) {
@@ -1131,7 +1134,7 @@ def wrench():
 def master_state():
     x = m.master_state_t(); x.hal_time_ns = 7; x.arm = 0; x.count = 8
     x.position = [0.1 * i for i in range(8)]; x.velocity = [0.01 * i for i in range(8)]
-    x.effort = [-0.02 * i for i in range(8)]
+    x.effort = [-0.02 * i for i in range(8)]; x.axis_status = [0, 0, 16, 0, 0, 0, 0, 0]
     x.pose_position = [0.4, -0.1, 0.25]; x.pose_orientation = [1.0, 0.0, 0.0, 0.0]
     x.twist = [0.001 * i for i in range(6)]; x.hand_wrench = [0.5 * i for i in range(6)]
     x.gripper = 0.3; x.coag = True; x.clutch = False; x.camera = False; x.camera_minus = False
@@ -1149,6 +1152,7 @@ def master_command():
     x = m.master_command_t(); x.arm = 1; x.mode = m.master_command_t.MODE_IMPEDANCE
     x.reference_position = [0.3, 0.1, -0.2]; x.reference_orientation = [0.0, 0.0, 1.0, 0.0]
     x.reference_twist = [0.1 - 0.05 * i for i in range(6)]; x.stiffness = 250.0; x.damping = 5.0
+    x.stiffness_rate = 40.0; x.alpha_peak = 0.08
     return x
 def assist_status():
     x = m.assist_status_t(); x.fsm_state = 5; x.paradigm = m.assist_status_t.PARADIGM_SHARED_VF

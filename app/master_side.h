@@ -1,0 +1,89 @@
+// The master side of a split run (`suture master`): the MTMs on this process's HAL, their state
+// published every tick, and the master impedance of eqs. (1), (7)-(9) driven by the reference
+// the assist sends from the slave side (master_command_t on MTMR/servo_cf, MTML/servo_cf).
+//
+// Each tick, per master:
+//   read: FK, Jacobian, handle twist and the momentum observer's operator wrench (as the assist
+//   reads an arm), then publish <MTM>/state at once (inline: the slave's assist waits for it);
+//   command: the newest accepted master_command_t from the mailbox the receive thread fills. A
+//   command older than command_max_age_ns (or none yet) counts as lost: the arm's amplifiers go
+//   off (HAL_MODE_DISABLED) and a fault is published on master/faults; fresh commands resume
+//   by themselves (the slave side decides when the assist re-engages).
+//   MODE_IMPEDANCE: impedance_step with the command's reference (reset when a pair engages, as
+//   the assist resets its own); MODE_FREE: impedance_step without a fixture (gravity
+//   compensation and the damping D); MODE_HOLD: the backend's hold servo; MODE_DISABLED or an
+//   axis fault on the arm: amplifiers off.
+// The tick allocates nothing and makes no system call but the inline publish (one sendmsg per
+// master over udpm).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "core/assist/assist_controller.h"
+#include "core/assist/impedance.h"
+#include "core/estimation/momentum_observer.h"
+#include "core/loop/control_loop.h"
+#include "core/robot/arm_set.h"
+#include "msgs/assist_telemetry.h"
+#include "msgs/lcm_bus.h"
+#include "msgs/mailbox.h"
+#include "msgs/telemetry.h"
+
+namespace suture::app {
+
+enum MasterBusFault : int32_t {
+  kMasterFaultCommandLost = 11,   // a master's command went stale (fault_t.code, SOURCE_BUS)
+  kMasterFaultRejected = 12,      // messages on a master's command channel were rejected
+};
+
+struct MasterSideSettings {
+  double dt = 0.001;
+  int64_t command_max_age_ns = 5000000;
+  ImpedanceParams impedance;      // D, D_vf bounds, passivity (the assist's settings)
+  double observer_gain = 50.0;    // K_I of the operator-wrench observer
+  double wrench_damping = 1e-3;
+};
+
+struct MasterSide {
+  ArmSet* arms = nullptr;
+  MasterSideSettings settings;
+  msgs::Bus* bus = nullptr;
+
+  MomentumObserver observer[2];
+  ArmReading reading[HAL_ARM_COUNT];  // [MTMR], [MTML]; the PSM entries stay invalid
+  ImpedanceController impedance[2];
+  int8_t applied_mode[2] = {SUTURE_MSGS_MASTER_COMMAND_T_MODE_DISABLED, SUTURE_MSGS_MASTER_COMMAND_T_MODE_DISABLED};
+  bool command_fresh[2] = {};
+
+  // Filled by the receive thread (its Subscriber handlers), read by the tick.
+  msgs::Mailbox<suture_msgs_master_command_t> command[2];
+  msgs::Subscriber<suture_msgs_master_command_t> command_sub[2];
+  std::atomic<uint64_t> rejected[2] = {};
+
+  msgs::Publisher<suture_msgs_master_state_t> state_pub[2];
+  suture_msgs_master_state_t state_msg[2] = {};
+  msgs::Telemetry* joints = nullptr;          // <MTM>/measured_js, master/loop/stats
+  msgs::AssistTelemetry* telemetry = nullptr; // measured_cp/cf, master/faults
+
+  uint64_t ticks = 0;
+  uint64_t lost_ticks = 0;   // ticks with a master whose command was lost
+  uint64_t reported_rejected[2] = {};
+  int64_t last_reject_report_ns = 0;
+};
+
+// Start-up: the observers and impedance controllers of both MTMs (present in `arms`), the state
+// publishers and the command subscribers on `bus` (validated: fingerprint, sizes, finite, ranges,
+// arm, sequence; age against command_max_age_ns). false with *error.
+bool master_side_init(MasterSide& side, ArmSet* arms, const MasterSideSettings& settings, msgs::Bus& bus,
+                      msgs::Telemetry* joints, msgs::AssistTelemetry* telemetry, std::string* error);
+
+// The loop callbacks (context = the MasterSide): the tick above, and the telemetry hook.
+LoopCallbacks master_side_callbacks(MasterSide& side);
+
+// The reading of one MTM (what the assist's own reading does): false if the arm is absent or a
+// value is not finite.
+bool read_master_arm(MasterSide& side, int arm, const hal_arm_input& in);
+
+}  // namespace suture::app

@@ -1,0 +1,195 @@
+#include "app/slave_side.h"
+
+#include <cstdio>
+#include <cstring>
+
+#include "msgs/assist_messages.h"
+
+namespace suture::app {
+namespace {
+
+constexpr int64_t kRejectReportPeriodNs = 100000000;  // at most 10 reject reports a second
+
+void on_master_state(void* context, const suture_msgs_master_state_t& m) {
+  static_cast<SlaveSide*>(context)->master[m.arm == HAL_ARM_MTML ? 1 : 0].write(m);
+}
+
+void on_master_reject(void* context, const msgs::RejectReport& r) {
+  auto* side = static_cast<SlaveSide*>(context);
+  const int m = r.channel[3] == 'L' ? 1 : 0;  // "MTML/state"
+  side->last_reject_reason[m].store(static_cast<uint8_t>(r.reason), std::memory_order_relaxed);
+  side->rejected[m].fetch_add(1, std::memory_order_relaxed);
+}
+
+bool arm_healthy(const hal_arm_input& in) {
+  if (!in.present) return false;
+  for (int i = 0; i < in.axis_count && i < HAL_MAX_AXES; ++i) {
+    if (in.axis_status[i] & (HAL_AXIS_ENCODER_FAULT | HAL_AXIS_AMPLIFIER_FAULT)) return false;
+  }
+  return true;
+}
+
+// The PSMs hold where they are (their own servo), unless one has a fault of its own.
+void hold_slaves(const hal_input_frame& in, hal_output_frame& out) {
+  for (int a = HAL_ARM_PSM1; a <= HAL_ARM_PSM2; ++a) {
+    hal_arm_output& o = out.arm[a];
+    const bool ok = arm_healthy(in.arm[a]);
+    o.mode = ok ? HAL_MODE_HOLD : HAL_MODE_DISABLED;
+    o.amplifier_enable = ok ? 1 : 0;
+    for (int i = 0; i < HAL_MAX_AXES; ++i) {
+      o.position[i] = in.arm[a].position[i];
+      o.velocity[i] = o.effort[i] = 0.0;
+    }
+  }
+}
+
+void publish_commands(SlaveSide& s, bool assist_ran) {
+  for (int m = 0; m < 2; ++m) {
+    suture_msgs_master_command_t& c = s.command_msg[m];
+    if (assist_ran) {
+      msgs::fill_master_command(*s.assist, m, &c);
+    } else {
+      c = suture_msgs_master_command_t{};
+      c.arm = static_cast<int8_t>(m);
+      c.mode = SUTURE_MSGS_MASTER_COMMAND_T_MODE_DISABLED;
+      c.reference_orientation[0] = 1.0;
+    }
+    s.command_pub[m].publish(c);
+  }
+}
+
+void report_rejects(SlaveSide& s, int64_t now) {
+  if (!s.telemetry || now - s.last_reject_report_ns < kRejectReportPeriodNs) return;
+  for (int m = 0; m < 2; ++m) {
+    const uint64_t n = s.rejected[m].load(std::memory_order_relaxed);
+    if (n == s.reported_rejected[m]) continue;
+    const auto reason = static_cast<msgs::Reject>(s.last_reject_reason[m].load(std::memory_order_relaxed));
+    char text[97];
+    std::snprintf(text, sizeof text, "%s: %llu messages rejected, not applied (latest: %s)", msgs::channel::state(m),
+                  static_cast<unsigned long long>(n), msgs::reject_name(reason));
+    s.telemetry->raise_fault(SUTURE_MSGS_FAULT_T_SOURCE_BUS, kSlaveFaultRejected, static_cast<int8_t>(m), true, text);
+    s.reported_rejected[m] = n;
+    s.last_reject_report_ns = now;
+  }
+}
+
+bool slave_tick(void* context, const hal_input_frame& in, hal_output_frame& out) {
+  SlaveSide& s = *static_cast<SlaveSide*>(context);
+  ++s.ticks;
+  const int64_t now = s.bus->now_ns();
+
+  // Compose what the assist sees: this HAL's PSMs, the masters from LCM.
+  hal_input_frame& f = s.composed;
+  f.sequence = in.sequence;
+  f.timestamp_ns = in.timestamp_ns;
+  f.arm[HAL_ARM_PSM1] = in.arm[HAL_ARM_PSM1];
+  f.arm[HAL_ARM_PSM2] = in.arm[HAL_ARM_PSM2];
+  f.trocar[0] = in.trocar[0];
+  f.trocar[1] = in.trocar[1];
+  suture_msgs_master_state_t state[2];
+  bool all_fresh = true;
+  for (int m = 0; m < 2; ++m) {
+    const bool have = s.master[m].read(&state[m]);
+    s.age_ns[m] = have ? now - state[m].timestamp_ns : INT64_MAX;
+    s.fresh[m] = have && s.age_ns[m] <= s.settings.master_max_age_ns;
+    if (s.fresh[m]) {
+      msgs::arm_input_from(state[m], &f.arm[m]);
+    } else {
+      std::memset(&f.arm[m], 0, sizeof f.arm[m]);
+    }
+    all_fresh = all_fresh && s.fresh[m];
+  }
+  f.console = s.fresh[0] ? msgs::console_from(state[0]) : (s.fresh[1] ? msgs::console_from(state[1]) : hal_console{});
+  report_rejects(s, now);
+
+  if (!s.started) {
+    if (!all_fresh) {  // waiting for the master side: hold, do not run the assist
+      fill_safe_output(in, out);
+      hold_slaves(in, out);
+      publish_commands(s, false);
+      return true;
+    }
+    s.started = true;
+  }
+  if (!all_fresh && !s.hold) {
+    s.hold = true;
+    ++s.holds;
+    const int m = s.fresh[0] ? 1 : 0;
+    char text[97];
+    if (s.age_ns[m] == INT64_MAX) {
+      std::snprintf(text, sizeof text, "%s lost: slaves hold, assist paused", msgs::channel::state(m));
+    } else {
+      std::snprintf(text, sizeof text, "%s lost: %.1f ms old (limit %.1f): slaves hold, assist paused",
+                    msgs::channel::state(m), s.age_ns[m] * 1e-6, s.settings.master_max_age_ns * 1e-6);
+    }
+    if (s.telemetry) s.telemetry->raise_fault(SUTURE_MSGS_FAULT_T_SOURCE_BUS, kSlaveFaultMasterLost, static_cast<int8_t>(m), true, text);
+  }
+
+  assist_tick(s.assist, f, s.composed_out);
+  fill_safe_output(in, out);
+  out.arm[HAL_ARM_PSM1] = s.composed_out.arm[HAL_ARM_PSM1];
+  out.arm[HAL_ARM_PSM2] = s.composed_out.arm[HAL_ARM_PSM2];
+
+  if (s.hold && all_fresh && s.assist->fsm.state != FsmState::kFault) {
+    s.hold = false;
+    ++s.resumes;
+    if (s.telemetry) {
+      s.telemetry->raise_fault(SUTURE_MSGS_FAULT_T_SOURCE_BUS, kSlaveFaultMasterLost, -1, false,
+                               "master state fresh and the operator reset: hold released");
+    }
+  }
+  if (s.hold) {
+    ++s.hold_ticks;
+    hold_slaves(in, out);
+  }
+  publish_commands(s, true);
+  return true;
+}
+
+void slave_telemetry(void* context, const hal_input_frame& in, const hal_output_frame& out,
+                     const LoopStatistics& stats, uint32_t faults) {
+  SlaveSide& s = *static_cast<SlaveSide*>(context);
+  if (s.joints) s.joints->on_tick(in, out, stats, faults);
+  if (s.telemetry && s.started) s.telemetry->on_assist_tick(*s.assist, s.composed, faults, 0);
+}
+
+}  // namespace
+
+bool slave_side_init(SlaveSide& s, AssistController* assist, const SlaveSideSettings& settings, msgs::Bus& bus,
+                     msgs::Telemetry* joints, msgs::AssistTelemetry* telemetry, std::string* error) {
+  s.assist = assist;
+  s.settings = settings;
+  s.bus = &bus;
+  s.joints = joints;
+  s.telemetry = telemetry;
+  s.composed = hal_input_frame{};
+  s.composed_out = hal_output_frame{};
+  s.started = s.hold = false;
+  s.ticks = s.holds = s.resumes = s.hold_ticks = 0;
+  s.last_reject_report_ns = 0;
+  for (int m = 0; m < 2; ++m) {
+    s.master[m].clear();
+    s.fresh[m] = false;
+    s.rejected[m] = 0;
+    s.reported_rejected[m] = 0;
+    if (!s.command_pub[m].open(bus, msgs::channel::servo_cf(m), error)) return false;
+    msgs::SubscriberSettings sub;
+    sub.max_age_ns = settings.master_max_age_ns;
+    sub.max_future_ns = settings.master_max_age_ns;
+    sub.expected_arm = m;
+    sub.on_reject = on_master_reject;
+    sub.reject_context = &s;
+    if (!s.master_sub[m].subscribe(bus, msgs::channel::state(m), sub, on_master_state, &s, error)) return false;
+  }
+  return true;
+}
+
+LoopCallbacks slave_side_callbacks(SlaveSide& side) {
+  LoopCallbacks cb;
+  cb.context = &side;
+  cb.controller = slave_tick;
+  cb.telemetry = slave_telemetry;
+  return cb;
+}
+
+}  // namespace suture::app
