@@ -11,7 +11,17 @@
 //    Interleaved in rounds so both see the same machine. If udpm does not work here, memq:// is
 //    used instead and the figure names say so.
 //
+// 3. Master-to-slave latency across two processes (this program forks a receiver) over udpm:
+//    the project's path (Publisher<master_state_t> -> Subscriber with validation -> the Mailbox
+//    the slave's tick reads) against raw lcm_publish of the same bytes -> lcm_handle callback,
+//    interleaved message by message in the same run; and the allocations of each path in the
+//    receiver's dispatching thread per message (the layer's own = layer - raw).
+//
 // Writes DIR/lcm.json (--out-dir DIR). Exit 1 if the project's publish path allocates.
+#include <poll.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -23,6 +33,7 @@
 #include <vector>
 
 #include "msgs/lcm_bus.h"
+#include "msgs/mailbox.h"
 #include "msgs/telemetry.h"
 #include "test/bench/bench_report.h"
 #include "test/support/alloc_counter.h"
@@ -167,12 +178,197 @@ bool wait_for(const Receiver& r, uint64_t target) {
   return true;
 }
 
+// ---- 3. across two processes ----
+constexpr int kCrossMessages = 3000, kCrossWarmup = 200;
+const char* const kCrossRaw = "bench/processes/raw";
+const char* const kCrossLayer = "bench/processes/layer";
+const char* const kCrossDone = "bench/processes/done";
+
+struct CrossReceiver {
+  std::vector<double> raw_ns, layer_ns;
+  msgs::Mailbox<suture_msgs_master_state_t> mailbox;  // what the slave's tick would read
+  bool done = false;
+};
+
+void cross_raw(const lcm_recv_buf_t* rbuf, const char*, void* user) {
+  auto* r = static_cast<CrossReceiver*>(user);
+  const double now = bench::now_ns();
+  int64_t sent = 0;
+  if (rbuf->data_size >= 16) std::memcpy(&sent, static_cast<const uint8_t*>(rbuf->data) + 8, sizeof sent);
+  if (r->raw_ns.size() < r->raw_ns.capacity()) r->raw_ns.push_back(now - static_cast<double>(sent));
+}
+void cross_layer(void* user, const suture_msgs_master_state_t& m) {
+  auto* r = static_cast<CrossReceiver*>(user);
+  r->mailbox.write(m);
+  suture_msgs_master_state_t seen;
+  r->mailbox.read(&seen);
+  if (r->layer_ns.size() < r->layer_ns.capacity()) r->layer_ns.push_back(bench::now_ns() - static_cast<double>(seen.timestamp_ns));
+}
+void cross_done(const lcm_recv_buf_t*, const char*, void* user) { static_cast<CrossReceiver*>(user)->done = true; }
+
+// The receiving process: reports [n_raw, n_layer, allocs_raw, allocs_layer, rejected, raw..., layer...].
+[[noreturn]] void cross_child(const std::string& url, int out_fd) {
+  CrossReceiver r;
+  r.raw_ns.reserve(kCrossMessages + kCrossWarmup);
+  r.layer_ns.reserve(kCrossMessages + kCrossWarmup);
+  Bus bus;
+  std::string error;
+  double header[5] = {0, 0, 0, 0, 0};
+  if (!bus.open(url.c_str(), &error)) {
+    (void)!write(out_fd, "x", 1);
+    _exit(1);
+  }
+  bus.set_clock(steady_clock_ns, nullptr);
+  lcm_subscription_t* raw = lcm_subscribe(bus.lcm(), kCrossRaw, cross_raw, &r);
+  lcm_subscription_t* done = lcm_subscribe(bus.lcm(), kCrossDone, cross_done, &r);
+  Subscriber<suture_msgs_master_state_t> layer;
+  SubscriberSettings settings;
+  settings.expected_arm = HAL_ARM_MTMR;
+  layer.subscribe(bus, kCrossLayer, settings, cross_layer, &r);
+  (void)!write(out_fd, "r", 1);
+  uint64_t alloc_raw = 0, alloc_layer = 0;
+  const double deadline = bench::now_ns() + 30e9;
+  while (!r.done && bench::now_ns() < deadline) {
+    const size_t raw_before = r.raw_ns.size();
+    const uint64_t layer_before = layer.counters().received;
+    const test_support::AllocationScope scope;
+    bus.handle(100);
+    const uint64_t n = scope.allocations();
+    if (r.raw_ns.size() != raw_before) alloc_raw += n;
+    if (layer.counters().received != layer_before) alloc_layer += n;
+  }
+  header[0] = static_cast<double>(r.raw_ns.size());
+  header[1] = static_cast<double>(r.layer_ns.size());
+  header[2] = static_cast<double>(alloc_raw);
+  header[3] = static_cast<double>(alloc_layer);
+  header[4] = static_cast<double>(layer.counters().rejected);
+  (void)!write(out_fd, header, sizeof header);
+  (void)!write(out_fd, r.raw_ns.data(), r.raw_ns.size() * sizeof(double));
+  (void)!write(out_fd, r.layer_ns.data(), r.layer_ns.size() * sizeof(double));
+  lcm_unsubscribe(bus.lcm(), raw);
+  lcm_unsubscribe(bus.lcm(), done);
+  _exit(0);
+}
+
+bool read_all(int fd, void* data, size_t size) {
+  auto* p = static_cast<uint8_t*>(data);
+  while (size > 0) {
+    const ssize_t n = read(fd, p, size);
+    if (n <= 0) return false;
+    p += n;
+    size -= static_cast<size_t>(n);
+  }
+  return true;
+}
+
+// Forks the receiver, publishes raw and layer messages alternately every 500 us, collects the
+// receiver's figures. Runs before this process creates any LCM instance or thread.
+bool cross_process_latency(const std::string& url, std::vector<bench::Figure>* figures) {
+  int fds[2];
+  if (pipe(fds) != 0) return false;
+  const pid_t pid = fork();
+  if (pid == 0) {
+    close(fds[0]);
+    cross_child(url, fds[1]);
+  }
+  close(fds[1]);
+  pollfd pfd{fds[0], POLLIN, 0};
+  char ready = 0;
+  if (poll(&pfd, 1, 5000) != 1 || read(fds[0], &ready, 1) != 1 || ready != 'r') {
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    close(fds[0]);
+    return false;
+  }
+  Bus tx;
+  std::string error;
+  if (!tx.open(url.c_str(), &error)) return false;
+  tx.set_clock(steady_clock_ns, nullptr);
+  Publisher<suture_msgs_master_state_t> pub;
+  pub.open(tx, kCrossLayer);
+  suture_msgs_master_state_t m{};
+  m.arm = HAL_ARM_MTMR;
+  m.count = 8;
+  m.pose_orientation[0] = 1.0;
+  std::vector<uint8_t> raw(static_cast<size_t>(MsgTraits<suture_msgs_master_state_t>::encoded_size(&m)));
+  MsgTraits<suture_msgs_master_state_t>::encode(raw.data(), 0, static_cast<int>(raw.size()), &m);
+  uint64_t publish_allocations = 0;
+  timespec next;
+  clock_gettime(CLOCK_MONOTONIC, &next);
+  auto wait_500us = [&] {
+    next.tv_nsec += 500000;
+    if (next.tv_nsec >= 1000000000) {
+      next.tv_nsec -= 1000000000;
+      ++next.tv_sec;
+    }
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+  };
+  for (int k = 0; k < kCrossMessages + kCrossWarmup; ++k) {
+    const int64_t t = static_cast<int64_t>(bench::now_ns());
+    std::memcpy(raw.data() + 8, &t, sizeof t);
+    lcm_publish(tx.lcm(), kCrossRaw, raw.data(), static_cast<unsigned int>(raw.size()));
+    wait_500us();
+    m.position[0] = 1e-3 * k;
+    {
+      const test_support::AllocationScope scope;
+      pub.publish(m);
+      if (k >= kCrossWarmup) publish_allocations += scope.allocations();
+    }
+    wait_500us();
+  }
+  for (int k = 0; k < 5; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    lcm_publish(tx.lcm(), kCrossDone, "", 0);
+  }
+  double header[5];
+  bool ok = read_all(fds[0], header, sizeof header);
+  std::vector<double> raw_ns(ok ? static_cast<size_t>(header[0]) : 0), layer_ns(ok ? static_cast<size_t>(header[1]) : 0);
+  ok = ok && read_all(fds[0], raw_ns.data(), raw_ns.size() * sizeof(double)) &&
+       read_all(fds[0], layer_ns.data(), layer_ns.size() * sizeof(double));
+  close(fds[0]);
+  waitpid(pid, nullptr, 0);
+  if (!ok || raw_ns.size() <= kCrossWarmup || layer_ns.size() <= kCrossWarmup) return false;
+  raw_ns.erase(raw_ns.begin(), raw_ns.begin() + kCrossWarmup);
+  layer_ns.erase(layer_ns.begin(), layer_ns.begin() + kCrossWarmup);
+  const double rm = bench::median(raw_ns), lm = bench::median(layer_ns);
+  const double rp = bench::percentile(raw_ns, 99.0), lp = bench::percentile(layer_ns, 99.0);
+  const double received = static_cast<double>(layer_ns.size() + kCrossWarmup);
+  figures->push_back({"processes.udpm.raw.median", "ns", rm, "", NAN, NAN});
+  figures->push_back({"processes.udpm.layer.median", "ns", lm, "raw lcm_publish -> lcm_handle", rm, lm / rm});
+  figures->push_back({"processes.udpm.raw.p99", "ns", rp, "", NAN, NAN});
+  figures->push_back({"processes.udpm.layer.p99", "ns", lp, "raw lcm_publish -> lcm_handle", rp, lp / rp});
+  figures->push_back({"processes.udpm.samples", "count", static_cast<double>(layer_ns.size()), "", NAN, NAN});
+  figures->push_back({"processes.udpm.rejected", "count", header[4], "", NAN, NAN});
+  if (test_support::allocation_counting_active()) {
+    figures->push_back({"processes.publish_allocations_per_message", "count",
+                        static_cast<double>(publish_allocations) / kCrossMessages, "", NAN, NAN});
+    figures->push_back({"processes.receive_allocations_per_message.raw", "count",
+                        header[2] / static_cast<double>(raw_ns.size() + kCrossWarmup), "", NAN, NAN});
+    figures->push_back({"processes.receive_allocations_per_message.layer_minus_raw", "count",
+                        header[3] / received - header[2] / static_cast<double>(raw_ns.size() + kCrossWarmup) + 0.0, "", NAN,
+                        NAN});
+  }
+  return header[4] == 0.0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const std::string out_dir = bench::out_dir_from_args(argc, argv);
   std::vector<bench::Figure> figures;
   bool ok = true;
+
+  // Across processes first: the receiver is forked before this process has an LCM instance or a
+  // thread. A port of its own, so another run on this host does not interfere.
+  const std::string cross_url = "udpm://239.255.76.67:" + std::to_string(21000 + getpid() % 20000) + "?ttl=0";
+  if (check_lcm_url(cross_url.c_str(), 500).ok) {
+    if (!cross_process_latency(cross_url, &figures)) {
+      std::fprintf(stderr, "bench_lcm: the cross-process latency run failed\n");
+      ok = false;
+    }
+  } else {
+    std::printf("bench_lcm: udpm unusable here: no cross-process latency figures\n");
+  }
 
   // Which transport: udpm if it works on this host, else memq.
   const RouteCheck route = check_lcm_url(kDefaultUrl, 500);
