@@ -48,6 +48,7 @@ struct PhaseOutcome {
   double true_fnt_mean_N = 0.0;  // the simulated tissue's out-of-tangent force on the needle
   double true_fnt_max_N = 0.0;
   double true_path_rms_m = 0.0;  // the simulated needle tip against the planned circle
+  double corrected_m = 0.0;      // shared paradigms: how far the surgeon moved the entry by adaptation
 };
 
 struct TrialResult {

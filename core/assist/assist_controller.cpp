@@ -83,7 +83,7 @@ PairState assist_pair_state(const AssistController& c, int pair, const hal_input
   s.dt = c.dt;
   s.master = m.tip;
   s.master_twist = m.twist;
-  s.master_wrench = -m.wrench;  // the observer's external wrench on the arm is the operator's push
+  s.master_wrench = m.wrench;  // the observer's external wrench on the arm is the operator's push
   s.gripper = m.q[HAL_MTM_GRIPPER_AXIS];
   s.clutch = in.console.clutch;
   s.slave_tip = p.tip;
@@ -382,7 +382,7 @@ bool assist_tick(void* context, const hal_input_frame& in, hal_output_frame& out
     const bool shared = c.running[pair] == ParadigmKind::kSharedVirtualFixture ||
                         c.running[pair] == ParadigmKind::kSharedMapping;
     const Pose frame = c.plan[static_cast<int>(phase)].frame;
-    const Vec3 push = -c.reading[master_of(pair)].wrench.head<3>();
+    const Vec3 push = c.reading[master_of(pair)].wrench.head<3>();  // f_h of eq. (1): the hand on the handle
     stitch_adaptation_step(c.adaptation, force_in_stitch_frame(frame, push), in.console.camera, c.dt, shared);
     if (shared) rebuild_plans(c);
   }

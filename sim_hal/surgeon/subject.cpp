@@ -70,6 +70,7 @@ SubjectParams sample_subject(uint64_t study_seed, int index) {
   p.push_direction_error_rad = r.uniform(0.05, 0.25);
   p.roll_overshoot = r.uniform(0.03, 0.10);
   p.linear_fraction = r.uniform(0.2, 0.5);
+  p.turn_coordination = r.uniform(0.3, 0.8);
   return p;
 }
 

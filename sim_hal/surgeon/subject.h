@@ -36,6 +36,7 @@ struct SubjectParams {
   // Telemanipulation habits (Sec. V of the paper).
   double linear_fraction = 0.35;         // insertion: share of the depth pushed straight before turning
   double linear_pull_probability = 0.6;  // extraction: a straight pull against the needle's curve
+  double turn_coordination = 0.5;        // share of the translation a turn about the needle's centre needs
 
   // Failure modes, per stitch.
   double needle_displaced_probability = 0.15;  // the needle sits rotated in the jaw

@@ -246,6 +246,39 @@ TEST(AssistParadigmsOnSim, SharedVirtualFixturePushAlongTheFixtureTakesTheNeedle
 // TIP by d(phi) moves the needle tip along its tangent by (r - R_e cos(gamma)) d(phi), a loop
 // gain sigma_bar / sigma_f = 1 - (R_e / r) cos(gamma) = 1.57 for the default grasp (gamma = 2.4
 // rad, R_e = 6.75 mm). core/assist/shared_vf.cpp now turns the needle about its own tip.
+// Eq. (12) with the operator's real push: a hand pushing the MTMR handle with 3.5 N (world +y,
+// above rho_m = 2 N) during a shared insertion moves the adapted stitch frame against the push
+// at dp * 3.5 N (dp = 1 mm/(N s)); the observer's estimate of the push is what drives it.
+TEST(AssistParadigmsOnSim, StitchAdaptationMovesTheFrameAgainstTheOperatorsPush) {
+  AssistRig rig;
+  arm_insertion(rig, with_insertion(ParadigmKind::kSharedMapping));
+  if (HasFatalFailure()) return;
+  sim::HandImpedance relaxed;
+  relaxed.linear_stiffness = 0.0;
+  relaxed.linear_damping = 10.0;
+  rig.op().hold_handle_at(sim::Hand::kRight, rig.sim->arm(kMTMR).tip_pose_world(), relaxed);
+  rig.coag(true);
+  ASSERT_EQ(rig.assist.fsm.state, FsmState::kInsertionActive);
+  const Pose frame0 = rig.assist.plan[0].frame;
+  const Vec3 push(0.0, 3.5, 0.0);
+  rig.op().apply_hand_wrench(sim::Hand::kRight, push, Vec3::Zero());
+  const int ms = 1000;
+  double estimated = 0.0;  // the observer's push along +y, averaged
+  for (int k = 0; k < ms; ++k) {
+    rig.run_ms(1);
+    estimated += rig.assist.reading[kMTMR].wrench.y() / ms;
+  }
+  const Vec3 moved = rig.assist.plan[0].frame.p - frame0.p;
+  const double dp = rig.assist.settings.adaptation.position_step.y();
+  std::printf("[ figures ] adaptation: push 3.5 N (+y world), observer %.2f N on average, frame moved %.3f %.3f %.3f mm\n",
+              estimated, moved.x() * 1e3, moved.y() * 1e3, moved.z() * 1e3);
+  EXPECT_NEAR(estimated, push.y(), 0.35);
+  // Against the push, by about dp F t (the estimate's rise and the sign flips of the dead zone aside).
+  EXPECT_LT(moved.dot(push), 0.0);
+  EXPECT_NEAR(moved.norm(), dp * push.norm() * ms * 1e-3, 0.15 * dp * push.norm() * ms * 1e-3);
+  EXPECT_EQ(rig.loop.faults(), 0u);
+}
+
 TEST(AssistParadigmsOnSim, SharedVirtualFixtureKeepsSigmaWhileTheMasterIsHeld) {
   AssistRig rig;
   std::string error;
