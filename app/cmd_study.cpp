@@ -28,7 +28,7 @@ namespace {
 
 const char kUsage[] =
     "usage: suture study [--config FILE] [--subjects N] [--seed S] [--paradigms LIST] [--out DIR]\n"
-    "                    [--realtime] [--no-log] [--quiet]\n"
+    "                    [--realtime] [--lcm-url URL] [--no-log] [--quiet]\n"
     "  The simulated user study (docs/results.md): N virtual surgeons (default 10) each select a\n"
     "  stitch by touching the phantom's marks and stitch it once with every paradigm, in a random\n"
     "  order per subject, through the real loop, FSM, controllers and simulated HAL.\n"
@@ -37,7 +37,8 @@ const char kUsage[] =
     "  --seed S          seed of the subjects and their trials (default 1)\n"
     "  --paradigms LIST  comma-separated subset of telemanipulation,supervised,shared_vf,shared_mapping\n"
     "  --out DIR         output folder (default out/study): results.json, trials.csv, study.lcmlog\n"
-    "  --realtime        pace the simulation to the wall clock (watch it live: make spy)\n"
+    "  --realtime        pace the simulation to the wall clock and publish live on LCM (watch it: make spy)\n"
+    "  --lcm-url URL     the live bus of --realtime (default $LCM_DEFAULT_URL or udpm ttl=0)\n"
     "  --no-log          do not write the LCM log\n"
     "  --quiet           no progress lines\n";
 
@@ -49,6 +50,7 @@ struct StudyOptions {
                                          ParadigmKind::kSharedVirtualFixture, ParadigmKind::kSharedMapping};
   std::string out = "out/study";
   bool realtime = false;
+  std::string lcm_url;
   bool log = true;
   bool quiet = false;
 };
@@ -107,6 +109,8 @@ int parse_options(int argc, char** argv, StudyOptions* o) {
         o->paradigms.push_back(kind);
         start = comma + 1;
       }
+    } else if (!std::strcmp(a, "--lcm-url") && has_value) {
+      o->lcm_url = argv[++i];
     } else if (!std::strcmp(a, "--out") && has_value) {
       o->out = argv[++i];
     } else if (!std::strcmp(a, "--realtime")) {
@@ -117,7 +121,8 @@ int parse_options(int argc, char** argv, StudyOptions* o) {
       o->quiet = true;
     } else {
       const bool needs_value = !std::strcmp(a, "--config") || !std::strcmp(a, "--subjects") || !std::strcmp(a, "--seed") ||
-                               !std::strcmp(a, "--paradigms") || !std::strcmp(a, "--out");
+                               !std::strcmp(a, "--paradigms") || !std::strcmp(a, "--out") ||
+                               !std::strcmp(a, "--lcm-url");
       std::fprintf(stderr, "suture study: %s '%s'\n%s", needs_value ? "missing value for" : "unknown argument", a, kUsage);
       return 2;
     }
@@ -198,16 +203,24 @@ int study_command(int argc, char** argv) {
     return 1;
   }
   StudyLog log;
-  if (options.log && !log.open(options.out + "/study.lcmlog", &error)) {
+  std::string live_url;
+  if (options.realtime) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    live_url = !options.lcm_url.empty() ? options.lcm_url : (env && *env ? env : msgs::kDefaultUrl);
+  } else if (!options.lcm_url.empty()) {
+    std::fprintf(stderr, "suture study: --lcm-url needs --realtime (as fast as possible, the log is written directly)\n");
+    return 2;
+  }
+  if (options.log && !log.open(options.out + "/study.lcmlog", live_url, &error)) {
     std::fprintf(stderr, "suture study: %s\n", error.c_str());
     return 1;
   }
   const std::string csv_path = options.out + "/trials.csv";
   const std::string json_path = options.out + "/results.json";
 
-  std::printf("suture study: %d subjects x %zu paradigms, seed %llu, %s, %.0f Hz loop%s\n", options.subjects,
+  std::printf("suture study: %d subjects x %zu paradigms, seed %llu, %s, %.0f Hz loop%s%s\n", options.subjects,
               options.paradigms.size(), options.seed, options.config.c_str(), setup.config.loop.rate_hz,
-              options.realtime ? ", real time" : "");
+              options.realtime ? ", real time, live on " : "", live_url.c_str());
   std::fflush(stdout);
   std::vector<TrialResult> trials;
   double sim_time = 0.0;
@@ -243,6 +256,7 @@ int study_command(int argc, char** argv) {
     }
   }
   const double wall = wall_seconds() - wall_start;
+  if (options.log && !log.close()) std::fprintf(stderr, "suture study: the live LCM log lost events (see above)\n");
   const std::vector<ParadigmSummary> summary = summarize(trials, options.paradigms);
   if (!write_results_json(json_path, summary, options.subjects, options.seed, sim_time, wall, &error)) {
     std::fprintf(stderr, "suture study: %s\n", error.c_str());

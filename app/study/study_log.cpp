@@ -13,13 +13,26 @@ int64_t study_clock(void* context) { return static_cast<const StudyLog*>(context
 
 }  // namespace
 
-bool StudyLog::open(const std::string& path, std::string* error) {
+bool StudyLog::open(const std::string& path, const std::string& live_url, std::string* error) {
   path_ = path;
-  const std::string url = "file://" + path + "?mode=w";
   std::string why;
-  if (!bus_.open(url.c_str(), &why)) {
-    *error = "cannot write the LCM log " + path + ": " + why;
-    return false;
+  if (live_url.empty()) {
+    const std::string url = "file://" + path + "?mode=w";
+    if (!bus_.open(url.c_str(), &why)) {
+      *error = "cannot write the LCM log " + path + ": " + why;
+      return false;
+    }
+  } else {
+    const msgs::RouteCheck route = msgs::check_lcm_url(live_url.c_str());
+    if (!route.ok) {
+      msgs::report_route_check(route, stderr);
+      *error = "LCM URL " + live_url + " does not deliver messages on this host (see above)";
+      return false;
+    }
+    if (!bus_.open(live_url.c_str(), &why) || !recorder_.open(bus_.lcm(), path.c_str(), &why)) {
+      *error = "live LCM log " + path + " on " + live_url + ": " + why;
+      return false;
+    }
   }
   bus_.set_clock(study_clock, this);
   if (!assist_.open(bus_, &why) || !slave_[0].open(bus_, msgs::channel::state(HAL_ARM_PSM1), &why) ||
@@ -29,6 +42,8 @@ bool StudyLog::open(const std::string& path, std::string* error) {
   }
   return true;
 }
+
+bool StudyLog::close() { return recorder_.is_open() ? recorder_.close() : true; }
 
 uint64_t StudyLog::messages() const {
   return assist_.status.published() + assist_.stitch.published() + assist_.metrics.published() +

@@ -1,7 +1,9 @@
-// The study's LCM record: every message of the run written to one LCM event log through LCM's
-// own file provider (file://...?mode=w: each publish is appended to the log as it happens, so no
-// event can be lost to a queue), stamped with the study clock (the simulated time of the whole
-// study, monotonic across trials).
+// The study's LCM record: every message of the run in one LCM event log, stamped with the study
+// clock (the simulated time of the whole study, monotonic across trials).
+// - As fast as possible (the default): LCM's own file provider (file://...?mode=w): each publish
+//   is appended to the log as it happens, so no event can be lost to a queue.
+// - Live (a udpm URL, `suture study --realtime`): published on the bus for lcm-spy and recorded
+//   by msgs::EventLogRecorder; paced to the wall clock, the recorder keeps up.
 //
 // Channels (docs/lcm.md, docs/results.md): assist/status, PSM1/state and PSM2/state (the needle
 // tip in the stitch frame and the fused slave force), assist/stitch, assist/metrics, study/trial.
@@ -11,6 +13,7 @@
 #include <string>
 
 #include "core/assist/assist_controller.h"
+#include "msgs/event_log.h"
 #include "msgs/lcm_bus.h"
 #include "msgs/telemetry.h"
 #include "suture_msgs_study_trial_t.h"
@@ -34,8 +37,11 @@ constexpr const char* kStudyTrialChannel = "study/trial";
 
 class StudyLog {
  public:
-  // Start-up: opens the log file (truncating it). false with *error naming the path.
-  bool open(const std::string& path, std::string* error);
+  // Start-up: opens the log file (truncating it), and the live bus when live_url is not empty.
+  // false with *error naming the path or the URL.
+  bool open(const std::string& path, const std::string& live_url, std::string* error);
+  // Writes out what is still queued (live mode). Returns false if an event was lost.
+  bool close();
   bool is_open() const { return bus_.is_open(); }
   const std::string& path() const { return path_; }
 
@@ -55,6 +61,7 @@ class StudyLog {
 
  private:
   msgs::Bus bus_;
+  msgs::EventLogRecorder recorder_;
   std::string path_;
   msgs::AssistPublisher assist_;
   msgs::Publisher<suture_msgs_slave_state_t> slave_[2];

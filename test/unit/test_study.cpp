@@ -89,6 +89,7 @@ TEST(StudyCommand, RefusesBadInputsBeforeAnythingRuns) {
       {"--config " + missing_model, 1, "/nonexistent/psm.urdf"},
       {"--config /nonexistent/study.json", 1, "/nonexistent/study.json"},
       {"--frobnicate", 2, "unknown argument '--frobnicate'"},
+      {"--lcm-url udpm://239.255.76.67:7667", 2, "--lcm-url needs --realtime"},
   };
   for (const Case& c : cases) {
     const Invocation r = run("study --config " + kStudyConfig + " --out " + out + " " + c.arguments);
