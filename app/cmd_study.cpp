@@ -12,11 +12,13 @@
 #include <cstring>
 #include <ctime>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "app/commands.h"
 #include "app/study/study_log.h"
 #include "app/study/study_report.h"
+#include "app/study/study_runner.h"
 #include "app/study/study_trial.h"
 #include "core/assist/assist_config.h"
 #include "core/robot/arm_set.h"
@@ -28,7 +30,7 @@ namespace {
 
 const char kUsage[] =
     "usage: suture study [--config FILE] [--subjects N] [--seed S] [--paradigms LIST] [--out DIR]\n"
-    "                    [--realtime] [--lcm-url URL] [--no-log] [--quiet]\n"
+    "                    [--jobs N] [--realtime] [--lcm-url URL] [--no-log] [--quiet]\n"
     "  The simulated user study (docs/results.md): N virtual surgeons (default 10) each select a\n"
     "  stitch by touching the phantom's marks and stitch it once with every paradigm, in a random\n"
     "  order per subject, through the real loop, FSM, controllers and simulated HAL.\n"
@@ -37,6 +39,7 @@ const char kUsage[] =
     "  --seed S          seed of the subjects and their trials (default 1)\n"
     "  --paradigms LIST  comma-separated subset of telemanipulation,supervised,shared_vf,shared_mapping\n"
     "  --out DIR         output folder (default out/study): results.json, trials.csv, study.lcmlog\n"
+    "  --jobs N          trials run on N threads (default: one per CPU); the results do not depend on it\n"
     "  --realtime        pace the simulation to the wall clock and publish live on LCM (watch it: make spy)\n"
     "  --lcm-url URL     the live bus of --realtime (default $LCM_DEFAULT_URL or udpm ttl=0)\n"
     "  --no-log          do not write the LCM log\n"
@@ -53,6 +56,7 @@ struct StudyOptions {
   std::string lcm_url;
   bool log = true;
   bool quiet = false;
+  int jobs = 0;  // 0: one thread per CPU
 };
 
 bool parse_int(const char* text, long long lo, long long hi, long long* out) {
@@ -109,6 +113,12 @@ int parse_options(int argc, char** argv, StudyOptions* o) {
         o->paradigms.push_back(kind);
         start = comma + 1;
       }
+    } else if (!std::strcmp(a, "--jobs") && has_value) {
+      if (!parse_int(argv[++i], 1, 256, &v)) {
+        std::fprintf(stderr, "suture study: --jobs '%s': expected a number of threads in [1, 256]\n", argv[i]);
+        return 2;
+      }
+      o->jobs = static_cast<int>(v);
     } else if (!std::strcmp(a, "--lcm-url") && has_value) {
       o->lcm_url = argv[++i];
     } else if (!std::strcmp(a, "--out") && has_value) {
@@ -122,7 +132,7 @@ int parse_options(int argc, char** argv, StudyOptions* o) {
     } else {
       const bool needs_value = !std::strcmp(a, "--config") || !std::strcmp(a, "--subjects") || !std::strcmp(a, "--seed") ||
                                !std::strcmp(a, "--paradigms") || !std::strcmp(a, "--out") ||
-                               !std::strcmp(a, "--lcm-url");
+                               !std::strcmp(a, "--lcm-url") || !std::strcmp(a, "--jobs");
       std::fprintf(stderr, "suture study: %s '%s'\n%s", needs_value ? "missing value for" : "unknown argument", a, kUsage);
       return 2;
     }
@@ -172,6 +182,7 @@ std::vector<ParadigmKind> paradigm_order(const sim::SubjectParams& subject, cons
 int study_command(int argc, char** argv) {
   StudyOptions options;
   if (const int code = parse_options(argc, argv, &options)) return code < 0 ? 0 : code;
+  if (options.jobs == 0) options.jobs = std::max(1u, std::thread::hardware_concurrency());
 
   static StudySetup setup;
   ConfigErrors errors;
@@ -202,7 +213,6 @@ int study_command(int argc, char** argv) {
     std::fprintf(stderr, "suture study: %s\n", error.c_str());
     return 1;
   }
-  StudyLog log;
   std::string live_url;
   if (options.realtime) {
     const char* env = std::getenv("LCM_DEFAULT_URL");
@@ -211,10 +221,6 @@ int study_command(int argc, char** argv) {
     std::fprintf(stderr, "suture study: --lcm-url needs --realtime (as fast as possible, the log is written directly)\n");
     return 2;
   }
-  if (options.log && !log.open(options.out + "/study.lcmlog", live_url, &error)) {
-    std::fprintf(stderr, "suture study: %s\n", error.c_str());
-    return 1;
-  }
   const std::string csv_path = options.out + "/trials.csv";
   const std::string json_path = options.out + "/results.json";
 
@@ -222,41 +228,48 @@ int study_command(int argc, char** argv) {
               options.paradigms.size(), options.seed, options.config.c_str(), setup.config.loop.rate_hz,
               options.realtime ? ", real time, live on " : "", live_url.c_str());
   std::fflush(stdout);
-  std::vector<TrialResult> trials;
-  double sim_time = 0.0;
-  const double wall_start = wall_seconds();
-  int trial_index = 0;
+  std::vector<TrialSpec> specs;
   for (int subject_index = 0; subject_index < options.subjects; ++subject_index) {
     const sim::SubjectParams subject = sim::sample_subject(options.seed, subject_index);
     const std::vector<ParadigmKind> order = paradigm_order(subject, options.paradigms);
     for (size_t k = 0; k < order.size(); ++k) {
-      TrialResult result;
-      if (!run_trial(setup, subject, order[k], trial_index, static_cast<int>(k), options.log ? &log : nullptr, &result,
-                     &error)) {
-        std::fprintf(stderr, "suture study: subject %d, %s: set-up failed: %s\n", subject_index + 1,
-                     paradigm_name(order[k]), error.c_str());
-        return 1;
-      }
-      ++trial_index;
-      sim_time += result.sim_time_s;
-      trials.push_back(result);
-      if (!write_trials_csv(csv_path, trials, &error)) {
-        std::fprintf(stderr, "suture study: %s\n", error.c_str());
-        return 1;
-      }
-      if (!options.quiet) {
-        std::printf("  subject %2d/%d  %-16s  %6.2f s  f_nt %.3f N  path %.3f mm  %s%s%s\n", subject_index + 1,
-                    options.subjects, paradigm_name(result.paradigm), trial_time_s(result), trial_fnt_mean_N(result),
-                    trial_path_rms_m(result) * 1e3, result.success ? "ok" : "FAILED: ", result.failure.c_str(),
-                    result.needle_displaced || result.bad_selection
-                        ? (result.needle_displaced ? "  [needle displaced]" : "  [bad selection]")
-                        : "");
-        std::fflush(stdout);
-      }
+      TrialSpec spec;
+      spec.subject = subject;
+      spec.paradigm = order[k];
+      spec.trial = static_cast<int>(specs.size());
+      spec.order = static_cast<int>(k);
+      specs.push_back(spec);
     }
   }
+  StudyRunOptions run;
+  run.jobs = options.realtime ? 1 : options.jobs;
+  run.log_path = options.log ? options.out + "/study.lcmlog" : "";
+  run.live_url = live_url;
+  std::vector<TrialResult> trials;
+  double sim_time = 0.0;
+  const double wall_start = wall_seconds();
+  std::string csv_error;
+  auto on_result = [&](const TrialResult& result) {
+    sim_time += result.sim_time_s;
+    trials.push_back(result);
+    if (!write_trials_csv(csv_path, trials, &csv_error)) return false;
+    if (!options.quiet) {
+      std::printf("  subject %2d/%d  %-16s  %6.2f s  f_nt %.3f N  path %.3f mm  %s%s%s\n", result.subject + 1,
+                  options.subjects, paradigm_name(result.paradigm), trial_time_s(result), trial_fnt_mean_N(result),
+                  trial_path_rms_m(result) * 1e3, result.success ? "ok" : "FAILED: ", result.failure.c_str(),
+                  result.needle_displaced || result.bad_selection
+                      ? (result.needle_displaced ? "  [needle displaced]" : "  [bad selection]")
+                      : "");
+      std::fflush(stdout);
+    }
+    return true;
+  };
+  uint64_t log_events = 0;
+  if (!run_study_trials(setup, specs, run, on_result, &log_events, &error)) {
+    std::fprintf(stderr, "suture study: %s\n", !csv_error.empty() ? csv_error.c_str() : error.c_str());
+    return 1;
+  }
   const double wall = wall_seconds() - wall_start;
-  if (options.log && !log.close()) std::fprintf(stderr, "suture study: the live LCM log lost events (see above)\n");
   const std::vector<ParadigmSummary> summary = summarize(trials, options.paradigms);
   if (!write_results_json(json_path, summary, options.subjects, options.seed, sim_time, wall, &error)) {
     std::fprintf(stderr, "suture study: %s\n", error.c_str());
@@ -264,10 +277,12 @@ int study_command(int argc, char** argv) {
   }
   std::printf("\n");
   print_summary_table(stdout, summary);
-  std::printf("\n%zu trials, %.1f s simulated in %.2f s of wall time (%.0fx real time)\n", trials.size(), sim_time, wall,
-              wall > 0 ? sim_time / wall : 0.0);
+  std::printf("\n%zu trials, %.1f s simulated in %.2f s of wall time on %d thread%s (%.0fx real time)\n", trials.size(),
+              sim_time, wall, run.jobs, run.jobs == 1 ? "" : "s", wall > 0 ? sim_time / wall : 0.0);
   std::printf("results: %s\ntrials:  %s\n", json_path.c_str(), csv_path.c_str());
-  if (options.log) std::printf("log:     %s (%llu messages)\n", log.path().c_str(), static_cast<unsigned long long>(log.messages()));
+  if (options.log) {
+    std::printf("log:     %s (%llu messages)\n", run.log_path.c_str(), static_cast<unsigned long long>(log_events));
+  }
   return 0;
 }
 

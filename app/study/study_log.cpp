@@ -1,7 +1,10 @@
 #include "app/study/study_log.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
+
+#include <lcm/eventlog.h>
 
 #include "core/estimation/slave_force.h"
 
@@ -137,6 +140,45 @@ void StudyLog::publish_event(int subject, int trial, ParadigmKind paradigm, int 
   std::memcpy(m.text, text, n);
   m.text_length = static_cast<int16_t>(n);
   trial_.publish(m);
+}
+
+bool merge_logs(const std::vector<std::string>& parts, const std::string& path, uint64_t* events, std::string* error) {
+  lcm_eventlog_t* out = lcm_eventlog_create(path.c_str(), "w");
+  if (!out) {
+    *error = path + ": cannot write the LCM log: " + std::strerror(errno);
+    return false;
+  }
+  *events = 0;
+  bool ok = true;
+  for (const std::string& part : parts) {
+    lcm_eventlog_t* in = lcm_eventlog_create(part.c_str(), "r");
+    if (!in) {
+      *error = part + ": cannot read the trial's LCM log: " + std::strerror(errno);
+      ok = false;
+      break;
+    }
+    while (lcm_eventlog_event_t* e = lcm_eventlog_read_next_event(in)) {
+      // 8 bytes of type fingerprint, then the big-endian int64 timestamp_ns.
+      if (e->datalen >= 16) {
+        const uint8_t* d = static_cast<const uint8_t*>(e->data) + 8;
+        uint64_t ns = 0;
+        for (int k = 0; k < 8; ++k) ns = (ns << 8) | d[k];
+        e->timestamp = static_cast<int64_t>(ns / 1000);
+      }
+      const bool written = lcm_eventlog_write_event(out, e) == 0;
+      lcm_eventlog_free_event(e);
+      if (!written) {
+        *error = path + ": write failed";
+        ok = false;
+        break;
+      }
+      ++*events;
+    }
+    lcm_eventlog_destroy(in);
+    if (!ok) break;
+  }
+  lcm_eventlog_destroy(out);
+  return ok;
 }
 
 }  // namespace suture::app

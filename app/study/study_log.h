@@ -1,7 +1,8 @@
 // The study's LCM record: every message of the run in one LCM event log, stamped with the study
 // clock (the simulated time of the whole study, monotonic across trials).
-// - As fast as possible (the default): LCM's own file provider (file://...?mode=w): each publish
-//   is appended to the log as it happens, so no event can be lost to a queue.
+// - As fast as possible (the default): each trial through LCM's own file provider
+//   (file://...?mode=w: each publish is appended as it happens, so no event can be lost to a
+//   queue) into a log of its own, merged in trial order by merge_logs.
 // - Live (a udpm URL, `suture study --realtime`): published on the bus for lcm-spy and recorded
 //   by msgs::EventLogRecorder; paced to the wall clock, the recorder keeps up.
 //
@@ -11,6 +12,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/assist/assist_controller.h"
 #include "msgs/event_log.h"
@@ -45,7 +47,11 @@ class StudyLog {
   bool is_open() const { return bus_.is_open(); }
   const std::string& path() const { return path_; }
 
-  // The study clock: simulated time of the trials before this one plus the current trial's.
+  // The study clock. Trial k owns the slot [k, k + 1) x kTrialSlotNs, so trials run in any order
+  // (or in parallel, each into its own log) still line up by trial in one log; within a trial,
+  // each session continues the clock where the previous one stopped.
+  static constexpr int64_t kTrialSlotNs = 1000ll * 1000000000ll;  // 1000 s: far above a trial
+  void begin_trial(int trial) { clock_ns_ = static_cast<int64_t>(trial) * kTrialSlotNs; }
   void begin_session(int64_t session_start_ns) { session_offset_ns_ = clock_ns_ - session_start_ns; }
   void set_session_time(int64_t sim_now_ns) { clock_ns_ = session_offset_ns_ + sim_now_ns; }
   int64_t now_ns() const { return clock_ns_; }
@@ -71,5 +77,10 @@ class StudyLog {
   int64_t clock_ns_ = 0;
   int64_t session_offset_ns_ = 0;
 };
+
+// Writes the events of `parts` (LCM logs, in order) into one log at `path`, each event stamped
+// with its message's own timestamp_ns (the study clock: every suture_msgs type starts with it),
+// so the log replays at simulated speed. false with *error naming the file.
+bool merge_logs(const std::vector<std::string>& parts, const std::string& path, uint64_t* events, std::string* error);
 
 }  // namespace suture::app

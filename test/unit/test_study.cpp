@@ -308,3 +308,53 @@ TEST(StudyCommand, WritesResultsThatAgreeWithTheTrialsAndTheLog) {
   EXPECT_TRUE(ordered);
   EXPECT_GT(status, 1000);
 }
+
+namespace {
+
+std::string file_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Events of an LCM log and whether their timestamps never go back.
+int log_events(const std::string& path, bool* monotonic) {
+  lcm_eventlog_t* log = lcm_eventlog_create(path.c_str(), "r");
+  if (!log) return -1;
+  int n = 0;
+  int64_t last = INT64_MIN;
+  *monotonic = true;
+  while (lcm_eventlog_event_t* e = lcm_eventlog_read_next_event(log)) {
+    *monotonic = *monotonic && e->timestamp >= last;
+    last = e->timestamp;
+    ++n;
+    lcm_eventlog_free_event(e);
+  }
+  lcm_eventlog_destroy(log);
+  return n;
+}
+
+}  // namespace
+
+// Trials are independent: on two threads the study gives the same trials, the same statistics
+// and a log of the same events as on one, in trial order, stamped with the study clock.
+TEST(StudyCommand, ThreadsChangeNothingButTheWallTime) {
+  const std::string one = temp_dir("jobs1"), two = temp_dir("jobs2");
+  const std::string common = "study --config " + kStudyConfig + " --quiet --subjects 2 --paradigms supervised,shared_vf";
+  const Invocation a = run(common + " --jobs 1 --out " + one);
+  const Invocation b = run(common + " --jobs 2 --out " + two);
+  ASSERT_EQ(a.exit_code, 0) << a.output;
+  ASSERT_EQ(b.exit_code, 0) << b.output;
+  EXPECT_EQ(file_text(one + "/trials.csv"), file_text(two + "/trials.csv"));
+  std::ifstream ja(one + "/results.json"), jb(two + "/results.json");
+  EXPECT_EQ(nlohmann::json::parse(ja)["paradigms"], nlohmann::json::parse(jb)["paradigms"]);
+  bool mono_a = false, mono_b = false;
+  const int events_a = log_events(one + "/study.lcmlog", &mono_a);
+  const int events_b = log_events(two + "/study.lcmlog", &mono_b);
+  EXPECT_GT(events_a, 1000);
+  EXPECT_EQ(events_a, events_b);
+  EXPECT_TRUE(mono_a);
+  EXPECT_TRUE(mono_b);
+  EXPECT_NE(b.output.find("on 2 threads"), std::string::npos) << b.output;
+}
