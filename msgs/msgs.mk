@@ -103,6 +103,11 @@ $(MSGS_TEST_OBJ): CPPFLAGS += -DSUTURE_MSGS_PYTHON_DIR=\"$(abspath $(MSGS_PY_DIR
   -DSUTURE_MSGS_JAR=\"$(abspath $(MSGS_JAR))\" -DSUTURE_LCM_JAR=\"$(LCM_JAR)\"
 $(MSGS_TEST_BIN): | $(MSGS_PY_STAMP) $(if $(MSGS_HAVE_JAVAC),$(MSGS_JAR))
 
+# test_plot_log runs tools/plot_log.py, which decodes with the Python types.
+PLOT_TEST_OBJ := $(BUILD)/obj/test/unit/test_plot_log.cpp.o
+$(PLOT_TEST_OBJ): CPPFLAGS += -DSUTURE_MSGS_PYTHON_DIR=\"$(abspath $(MSGS_PY_DIR))\"
+$(BUILD)/test/test_plot_log: | $(MSGS_PY_STAMP)
+
 .PHONY: msgs-gen msgs-jar spy
 msgs-gen: $(MSGS_GEN_STAMP) $(MSGS_PY_STAMP) $(if $(MSGS_HAVE_JAVAC),$(MSGS_JAR))
 msgs-jar: $(MSGS_JAR)

@@ -9,6 +9,7 @@ for header in /usr/include/gtest/gtest.h /usr/include/benchmark/benchmark.h; do
   [ -f "$header" ] || missing+=("$header")
 done
 python3 -c 'import lcm' >/dev/null 2>&1 || missing+=("python3-module:lcm")
+python3 -c 'import matplotlib' >/dev/null 2>&1 || missing+=("python3-module:matplotlib")
 for tool in check_urdf lcm-gen javac; do
   command -v "$tool" >/dev/null 2>&1 || missing+=("command:$tool")
 done

@@ -10,6 +10,7 @@ DEBIAN_PACKAGES=(
   liblcm-dev liblcm-bin liblcm-java libglib2.0-dev
   nlohmann-json3-dev libgtest-dev libbenchmark-dev
   can-utils default-jdk-headless
+  python3-matplotlib
 )
 echo "suture: installing Debian packages: ${DEBIAN_PACKAGES[*]}"
 export DEBIAN_FRONTEND=noninteractive

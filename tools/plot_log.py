@@ -11,6 +11,8 @@ and writes PNG files into DIR (default: the log's folder):
                         insertion and extraction, per paradigm (Fig. 8)
   time_force_bars.png   time per stitch and mean out-of-tangent force per paradigm, mean and sd
                         over the trials' assist/metrics messages (Fig. 9)
+  joints.png            every arm's joint positions over time, from <ARM>/measured_js or the
+                        <ARM>/state messages: any suture log has them (suture run, master, slave)
 Any log with assist/status and PSM1/state or PSM2/state gives the first two; a log without
 study/trial events is one trial of the paradigm its status reports.
 """
@@ -62,7 +64,7 @@ def read_log(path, types_dir):
     sys.path.insert(0, types_dir)
     try:
         import lcm
-        from suture_msgs import assist_status_t, slave_state_t, stitch_t, stitch_metrics_t
+        from suture_msgs import assist_status_t, joint_state_t, master_state_t, slave_state_t, stitch_t, stitch_metrics_t
     except ImportError as e:
         sys.exit("plot_log.py: cannot import LCM or the generated types from %s (%s): run `make msgs-gen`" %
                  (types_dir, e))
@@ -75,6 +77,7 @@ def read_log(path, types_dir):
     except Exception as e:  # noqa: BLE001 - LCM raises plain IOError/ValueError
         sys.exit("plot_log.py: %s: cannot read the log: %s" % (path, e))
     samples = []     # (paradigm, phase, sigma, fnt, x_s, z_s)
+    joints = {}      # arm name -> [(t_s, positions)]
     metrics = []     # (paradigm, phase, time_s, fnt_mean)
     radius = None
     angles = None    # base, insertion, extraction angles of the stitch (assist/stitch)
@@ -95,8 +98,15 @@ def read_log(path, types_dir):
             elif ch == "study/trial" and study_trial_t is not None:
                 t = study_trial_t.decode(event.data)
                 current_paradigm = PARADIGMS[t.paradigm]
-            elif ch in ("PSM1/state", "PSM2/state") and status is not None:
+            elif ch.endswith("/measured_js") or ch in ("MTMR/state", "MTML/state"):
+                decoder = joint_state_t if ch.endswith("/measured_js") else master_state_t
+                m = decoder.decode(event.data)
+                joints.setdefault(ch.split("/")[0], []).append((event.timestamp * 1e-6, list(m.position[:m.count])))
+            elif ch in ("PSM1/state", "PSM2/state"):
                 s = slave_state_t.decode(event.data)
+                joints.setdefault(ch.split("/")[0], []).append((event.timestamp * 1e-6, list(s.position[:s.count])))
+                if status is None:
+                    continue
                 active = status.fsm_state in (INSERTION_ACTIVE, EXTRACTION_ACTIVE)
                 phase = 1 if status.fsm_state == EXTRACTION_ACTIVE else 0
                 if not active or not s.needle_valid or (s.arm - 2) != phase:
@@ -111,7 +121,32 @@ def read_log(path, types_dir):
                                 s.needle_position[0], s.needle_position[2]))
         except (ValueError, IndexError):
             print("plot_log.py: %s: skipped a message on %s that does not decode" % (path, ch), file=sys.stderr)
-    return samples, metrics, radius
+    return samples, metrics, radius, joints
+
+
+def plot_joints(joints, out_dir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    arms = [a for a in ("MTMR", "MTML", "PSM1", "PSM2") if a in joints] + sorted(
+        a for a in joints if a not in ("MTMR", "MTML", "PSM1", "PSM2"))
+    fig, axes = plt.subplots(len(arms), 1, figsize=(10, 2.2 * len(arms)), sharex=True, squeeze=False)
+    for ax, arm in zip(axes[:, 0], arms):
+        series = joints[arm]
+        t0 = series[0][0]
+        width = max(len(p) for _, p in series)
+        for j in range(width):
+            ax.plot([t - t0 for t, p in series if j < len(p)], [p[j] for t, p in series if j < len(p)], lw=0.8,
+                    label="q%d" % j)
+        ax.set_ylabel(arm + " (rad, m)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=8, loc="upper right")
+    axes[-1, 0].set_xlabel("log time (s)")
+    fig.tight_layout()
+    path = os.path.join(out_dir, "joints.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot(samples, metrics, radius, out_dir):
@@ -206,11 +241,13 @@ def main():
         sys.exit("plot_log.py: %s: no such log file" % args.log)
     out_dir = args.out or os.path.dirname(os.path.abspath(args.log))
     os.makedirs(out_dir, exist_ok=True)
-    samples, metrics, radius = read_log(args.log, args.types)
-    if not samples:
-        sys.exit("plot_log.py: %s: no insertion or extraction samples (assist/status with PSM1/state or PSM2/state)"
-                 % args.log)
-    for path in plot(samples, metrics, radius, out_dir):
+    samples, metrics, radius, joints = read_log(args.log, args.types)
+    if not samples and not joints:
+        sys.exit("plot_log.py: %s: nothing to plot (no joint states, no insertion or extraction samples)" % args.log)
+    written = plot(samples, metrics, radius, out_dir) if samples else []
+    if joints:
+        written.append(plot_joints(joints, out_dir))
+    for path in written:
         print("plot: " + path)
 
 
