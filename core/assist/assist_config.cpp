@@ -33,7 +33,13 @@ bool assist_settings_from(const Config& config, AssistSettings* s, std::string* 
   s->grasp.grasp_angle_rad = a.needle_grasp_angle_rad;
   s->insertion_angle = a.insertion_angle_rad;
   s->extraction_angle = a.extraction_angle_rad;
-  s->extraction_sweep = a.extraction_sweep_rad;
+  // The needle emerged by beta_e at the end of the insertion: the rest of its arc, and the margin.
+  s->extraction_sweep = a.needle_arc_rad - a.extraction_angle_rad + a.extraction_tail_margin_rad;
+  if (!(s->extraction_sweep > 0.1)) {
+    *error = std::string(config.source_file) + ": /assist/extraction_angle_rad: beta_e leaves no extraction of the needle's arc "
+             "(/assist/needle_arc_rad - beta_e + /assist/extraction_tail_margin_rad must exceed 0.1 rad)";
+    return false;
+  }
   s->paradigms.telemanipulation.scale = a.scale;
   s->paradigms.shared_vf.scale = a.scale;
   s->stiffness.insertion_stiffness = a.insertion_stiffness_N_per_m;

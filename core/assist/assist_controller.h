@@ -41,7 +41,7 @@ struct AssistSettings {
   StitchLimits stitch;
   double insertion_angle = 0.15;   // beta_i, rad: path before the insertion point
   double extraction_angle = 0.4;   // beta_e, rad: how far the tip emerges for the other arm (3.5 mm)
-  double extraction_sweep = 2.0;   // rad the tip is drawn along the circle during extraction
+  double extraction_sweep = 2.82;  // rad the tip is drawn along the circle during extraction: pi - beta_e + 0.08
   NeedleGrasp grasp;               // how PSM1 holds the needle (the controller's belief)
   ParadigmParams paradigms;
   ImpedanceParams impedance;

@@ -109,7 +109,8 @@ struct AssistConfig {
   double needle_grasp_angle_rad = 2.4; // where PSM1 holds the needle, along the arc from the tip
   double insertion_angle_rad = 0.15;   // beta_i
   double extraction_angle_rad = 0.4;   // beta_e
-  double extraction_sweep_rad = 2.0;
+  double needle_arc_rad = 3.14159265358979;
+  double extraction_tail_margin_rad = 0.08;
   double scale = 0.2;                  // s, master-to-slave motion scale
   double insertion_stiffness_N_per_m = 300.0;   // k_d
   double extraction_stiffness_N_per_m = 150.0;
