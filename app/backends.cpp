@@ -1,5 +1,6 @@
 #include "app/backends.h"
 
+#include "hal/fpga/fpga_backend.h"
 #include "sim_hal/sim_backend.h"
 
 namespace suture::app {
@@ -13,7 +14,7 @@ struct BackendEntry {
 const BackendEntry kBackends[] = {
     {HalBackend::kSim, &sim_hal_methods},
     {HalBackend::kSocketCan, nullptr},
-    {HalBackend::kFpga, nullptr},
+    {HalBackend::kFpga, &fpga_hal_methods},
 };
 
 }  // namespace
@@ -43,6 +44,14 @@ bool open_backend(const Config& config, OpenedBackend* out, std::string* error) 
         return false;
       }
       out->typed = sim::sim_backend(backend);
+    } else if (entry.id == HalBackend::kFpga) {
+      static fpga::FpgaBackendConfig fpga_config;
+      fpga_config = fpga::fpga_backend_config_from(config);
+      if (entry.methods->open(&fpga_config, &backend, &hal_err) != 0) {
+        *error = std::string("fpga backend: ") + hal_err.message;
+        return false;
+      }
+      out->typed = fpga::fpga_backend(backend);
     }
     out->handle = hal_handle{entry.methods, backend};
     return true;

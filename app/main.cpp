@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "app/commands.h"
+#include "sim_hal/fpga_emulator/emulator_command.h"
 
 namespace {
 
@@ -16,6 +17,7 @@ constexpr Subcommand kSubcommands[] = {
     {"model", suture::app::model_command, "inspect a URDF: info, fk, jacobian, rnea, crba"},
     {"demo", suture::app::demo_command, "a short simulated run of the arms from a configuration"},
     {"fsm", suture::app::fsm_command, "print the password state machine's table"},
+    {"fpga-emulator", suture::sim::fpga_emulator_command, "play the FPGA boards behind a register window"},
 };
 
 void usage(std::FILE* out) {
