@@ -63,6 +63,12 @@ std::string hex(uint32_t value) {
   return text;
 }
 
+// Whether the board has committed the latest post: WATCHDOG_STATUS echoes the low half of the
+// last kick it took. Until then its STATUS says nothing yet about what that post asked for.
+bool committed(uint32_t posted_kick, uint32_t watchdog_status) {
+  return (watchdog_status >> kWatchdogLastKickShift) == (posted_kick & 0xFFFFu);
+}
+
 bool is_master(int arm) { return arm == HAL_ARM_MTMR || arm == HAL_ARM_MTML; }
 
 // As on the simulated backend: applied only if every field its mode reads is finite.
@@ -230,7 +236,9 @@ bool FpgaBackend::open(const FpgaBackendConfig& config, hal_error* error) {
     for (int s = 0; s < kAxesPerBoard; ++s) store(window_.base, base + current_command_register(s), kCurrentZero);
     store(window_.base, base + kRegControl, 0);
     store(window_.base, base + kRegWatchdogPeriod, period_us);
-    kick_ = load(window_.base, base + kRegWatchdogKick) > kick_ ? load(window_.base, base + kRegWatchdogKick) : kick_;
+    // The first kick must differ from whatever a previous controller left there.
+    const uint32_t left = load(window_.base, base + kRegWatchdogKick);
+    if (left > kick_) kick_ = left;
   }
   fence_release();
   return true;
@@ -320,7 +328,7 @@ bool FpgaBackend::read_snapshot(int64_t* clock_ns) {
       raw.time_hi = load(w, base + kRegTimeHi);
       raw.watchdog_status = load(w, base + kRegWatchdogStatus);
       raw.aux_status = load(w, base + kRegAuxStatus);
-      for (int s = 0; s < board_[k].axes || (board_[k].arm < 0 && s < 0); ++s) {
+      for (int s = 0; s < board_[k].axes; ++s) {
         raw.axis[s].encoder = load(w, base + axis_register(s, kAxisEncoderPosition));
         raw.axis[s].velocity = load(w, base + axis_register(s, kAxisEncoderVelocity));
         raw.axis[s].current = load(w, base + axis_register(s, kAxisCurrentFeedback));
@@ -359,7 +367,7 @@ void FpgaBackend::check_board(BoardState& board, const RawBoard& raw, int64_t) {
     board.last_time = time;
     if (board.stale_reads > config_.fpga.stale_reads) conditions |= kBoardStopped;
     if (raw.status & kStatusWatchdogExpired) conditions |= kBoardWatchdog;
-    const bool power_asked = board.power_requested[0] && board.power_requested[1];
+    const bool power_asked = board.power_requested && committed(board.posted_kick, raw.watchdog_status);
     if ((raw.status & kStatusPowerFault) || (power_asked && !(raw.status & kStatusPowerGood))) {
       conditions |= kBoardPowerLost;
     }
@@ -429,7 +437,7 @@ void FpgaBackend::convert_arm(int a, int64_t time, hal_arm_input& out) {
     }
     if (raw.status & (1u << (kStatusAmpFaultShift + slot))) conditions |= kAxisAmpFault;
     const uint32_t slot_bit = 1u << slot;
-    if ((board.requested_amps[0] & board.requested_amps[1] & slot_bit) &&
+    if ((board.requested_amps & slot_bit) && committed(board.posted_kick, raw.watchdog_status) &&
         !(raw.status & (1u << (kStatusAmpEnabledShift + slot))) && !(board.conditions & kBoardWatchdog) &&
         !(board.conditions & kBoardPowerLost)) {
       conditions |= kAxisAmpOff;
@@ -611,15 +619,16 @@ void FpgaBackend::post(const uint16_t (*dac)[kAxesPerBoard], const uint32_t* con
     const uint32_t base = board_offset(board.number);
     for (int s = 0; s < kAxesPerBoard; ++s) store(w, base + current_command_register(s), dac[k][s]);
     store(w, base + kRegControl, control[k]);
-    board.requested_amps[1] = board.requested_amps[0];
-    board.requested_amps[0] = control[k] >> kControlAmpEnableShift & 0xFu;
-    board.power_requested[1] = board.power_requested[0];
-    board.power_requested[0] = (control[k] & kControlPowerRequest) != 0;
+    board.requested_amps = control[k] >> kControlAmpEnableShift & 0xFu;
+    board.power_requested = (control[k] & kControlPowerRequest) != 0;
   }
   // The kicks last: each commits what its board was just posted.
   fence_release();
   ++kick_;
-  for (int k = 0; k < board_count_; ++k) store(w, board_offset(board_[k].number) + kRegWatchdogKick, kick_);
+  for (int k = 0; k < board_count_; ++k) {
+    store(w, board_offset(board_[k].number) + kRegWatchdogKick, kick_);
+    board_[k].posted_kick = kick_;
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -14,7 +14,7 @@
 //   encoder vs potentiometer   |q_enc - q_pot| beyond the tolerance for pot_latency_ms   SENSOR
 //   encoder jump               one read to the next beyond the same tolerance            SENSOR
 //   current feedback           beyond the axis' limit for current_violations reads       AMPLIFIER
-//   amplifier                  fault bit, or off though enabled in the last two posts    AMPLIFIER
+//   amplifier                  fault bit, or off though enabled by a committed post      AMPLIFIER
 //   watchdog                   the board's watchdog expired (amplifiers off)             WATCHDOG
 //   power                      motor power requested but not good                        POWER
 //   safety relay               the emergency-stop chain open                             EMERGENCY_STOP
@@ -106,8 +106,9 @@ class FpgaBackend {
     int axes = 0;            // the arm's axes on this board
     int64_t last_time = -1;  // board timestamp of the previous read
     int stale_reads = 0;
-    uint32_t requested_amps[2] = {0, 0};  // slot bits of the latest post and the one before
-    bool power_requested[2] = {false, false};
+    uint32_t requested_amps = 0;  // slot bits of the latest post
+    bool power_requested = false;
+    uint32_t posted_kick = 0;     // its kick; the board echoes the last it committed
     uint32_t conditions = 0;  // kBoard* bits at the latest read
   };
   struct ArmState {
