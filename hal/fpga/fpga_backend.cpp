@@ -37,7 +37,9 @@ enum : uint32_t {
   kAxisAmpOff = 1u << 4,    // asked on in the last two posts, reads off
 };
 
-constexpr int kSnapshotAttempts = 20000;
+constexpr int kSnapshotSpins = 200;
+constexpr int64_t kSnapshotTimeoutNs = 5000000;
+constexpr int kClockAttempts = 20000;
 
 int64_t monotonic_ns() {
   timespec ts;
@@ -309,7 +311,15 @@ bool FpgaBackend::check_identity(hal_error* error) {
 
 bool FpgaBackend::read_snapshot(int64_t* clock_ns) {
   const volatile uint8_t* w = window_.base;
-  for (int attempt = 0; attempt < kSnapshotAttempts; ++attempt) {
+  int64_t started = 0;
+  for (int attempt = 0;; ++attempt) {
+    // A board updates in microseconds; an emulator's thread may be preempted mid-update, so
+    // after a short spin the writer gets the processor, up to kSnapshotTimeoutNs in all.
+    if (attempt >= kSnapshotSpins) {
+      if (attempt == kSnapshotSpins) started = monotonic_ns();
+      else if (monotonic_ns() - started > kSnapshotTimeoutNs) return false;
+      sched_yield();
+    }
     const uint32_t before = load_acquire(w, kRegSnapshotSeq);
     // All ones: the bridge is gone; the copy shows it board by board (BOARD_ID all ones).
     if ((before & 1u) && before != kAllOnes) {
@@ -343,7 +353,6 @@ bool FpgaBackend::read_snapshot(int64_t* clock_ns) {
       return true;
     }
   }
-  return false;
 }
 
 void FpgaBackend::event(const char* format, ...) {
@@ -497,7 +506,9 @@ int FpgaBackend::read(hal_input_frame* in) {
   active_ = 0;
   bool failed = !consistent;
   if (!consistent) {
-    if (!read_failed_) event("snapshot: SNAPSHOT_SEQ at 0x010 did not settle in %d tries", kSnapshotAttempts);
+    if (!read_failed_) {
+      event("snapshot: SNAPSHOT_SEQ at 0x010 did not settle within %.0f ms", kSnapshotTimeoutNs * 1e-6);
+    }
   } else {
     for (int k = 0; k < board_count_; ++k) {
       BoardState& board = board_[k];
@@ -637,9 +648,10 @@ void FpgaBackend::post(const uint16_t (*dac)[kAxesPerBoard], const uint32_t* con
 int64_t FpgaBackend::now_ns() {
   if (config_.fpga.clock == FpgaClock::kHost) return monotonic_ns();
   const volatile uint8_t* w = window_.base;
-  for (int attempt = 0; attempt < kSnapshotAttempts; ++attempt) {
+  for (int attempt = 0; attempt < kClockAttempts; ++attempt) {
     const uint32_t before = load_acquire(w, kRegSnapshotSeq);
     if ((before & 1u) && before != kAllOnes) {
+      if (attempt >= kSnapshotSpins) sched_yield();
       cpu_relax();
       continue;
     }

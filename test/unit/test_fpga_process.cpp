@@ -52,6 +52,9 @@ std::string write_config(const char* name, bool lockstep) {
   if (lockstep) {
     replace_all(text, "\"clock\": \"host\"", "\"clock\": \"board\"");
     replace_all(text, "\"lockstep\": false", "\"lockstep\": true");
+  } else {
+    // Two processes on a shared machine: a late board refresh is not what this test is about.
+    replace_all(text, "\"watchdog_ms\": 30,", "\"watchdog_ms\": 30,\n      \"stale_reads\": 50,");
   }
   const std::string path = "/tmp/suture-test-fpga-" + tag + ".json";
   std::ofstream(path) << text;
@@ -111,6 +114,8 @@ void run_against_the_process(const char* name, bool lockstep) {
   ConfigErrors errors;
   ASSERT_TRUE(load_config(config_path.c_str(), &config, &errors)) << errors.messages.front();
   ASSERT_EQ(config.hal.backend, HalBackend::kFpga);
+  ASSERT_EQ(config.hal.fpga.clock, lockstep ? FpgaClock::kBoard : FpgaClock::kHost);
+  ASSERT_EQ(config.hal.fpga.stale_reads, lockstep ? 2 : 50);
   EmulatorProcess emulator;
   ASSERT_TRUE(emulator.start(config_path)) << "no ready line from " << SUTURE_BINARY << ": " << emulator.ready_line;
   EXPECT_NE(emulator.ready_line.find("8 boards"), std::string::npos) << emulator.ready_line;

@@ -180,12 +180,16 @@ TEST(FpgaSafety, WatchdogTripsInRealTimeWhenTheControllerStops) {
   rig.config.hal.fpga.stale_reads = 50;  // a loaded machine may delay the emulator's thread
   rig.open("watchdog-rt", /*lockstep=*/false);
   rig.loop.run(200);  // 200 ms of real time, host clock
-  ASSERT_TRUE(rig.every_arm_enabled());
+  ASSERT_TRUE(rig.every_arm_enabled()) << rig.report().last_message << ", loop faults " << rig.loop.faults();
+  // Wait for the boards' time (a loaded machine may slow the emulator's thread) to pass the period.
   const int64_t stopped = rig.emulator->now_ns();
-  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (rig.emulator->now_ns() - stopped < 40 * kMs && std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
   for (int a = 0; a < HAL_ARM_COUNT; ++a) EXPECT_FALSE(rig.arm_enabled(a)) << arm_name(a);
   for (int board = 0; board < 8; ++board) EXPECT_TRUE(rig.emulator->watchdog_expired(board)) << "board " << board;
-  EXPECT_GT(rig.emulator->now_ns() - stopped, 30 * kMs);
+  EXPECT_GE(rig.emulator->now_ns() - stopped, 40 * kMs);
 }
 
 // ---------------------------------------------------------------------------------------------
