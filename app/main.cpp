@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "app/commands.h"
+#include "sim_hal/fpga_emulator/emulator_command.h"
 
 namespace {
 
@@ -21,6 +22,7 @@ constexpr Subcommand kSubcommands[] = {
     {"master", suture::app::master_command, "the master side of a split run (MTMs), over LCM"},
     {"slave", suture::app::slave_command, "the slave side of a split run (PSMs and the assist), over LCM"},
     {"replay", suture::app::replay_command, "play an LCM log back onto the bus"},
+    {"fpga-emulator", suture::sim::fpga_emulator_command, "play the FPGA boards behind a register window"},
 };
 
 void usage(std::FILE* out) {
