@@ -27,7 +27,7 @@ constexpr Subcommand kSubcommands[] = {
 
 void usage(std::FILE* out) {
   std::fprintf(out, "usage: suture <command> [options]\n\ncommands:\n");
-  for (const Subcommand& c : kSubcommands) std::fprintf(out, "  %-8s %s\n", c.name, c.summary);
+  for (const Subcommand& c : kSubcommands) std::fprintf(out, "  %-14s %s\n", c.name, c.summary);
   std::fprintf(out, "\n'suture <command> --help' describes each command.\n");
 }
 
