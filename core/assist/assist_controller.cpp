@@ -7,6 +7,7 @@
 #include "core/loop/control_loop.h"
 #include "core/model/dynamics.h"
 #include "core/model/kinematics.h"
+#include "core/model/momentum.h"
 
 namespace suture {
 namespace {
@@ -41,20 +42,45 @@ bool read_arm(AssistController& c, int a, const hal_arm_input& in, uint32_t* fau
   }
   forward_kinematics(model, ws, r.q);
   const int tip = c.arms->tip_frame[a];
-  r.tip = base * frame_pose(model, ws, tip);
-  Jacobian J;
+  const Pose tip_in_base = frame_pose(model, ws, tip);
+  r.tip = base * tip_in_base;
+  // A master keeps its base-frame pose, Jacobian, g and M for its impedance controller (the
+  // handle is its tip frame); a slave's go to scratch. Arms 0 and 1 are the masters (master_of).
+  ImpedanceArmTerms* shared = a < kPairCount ? &c.master_terms[a] : nullptr;
+  Jacobian local_jacobian;
+  Jacobian& J = shared ? shared->jacobian : local_jacobian;
   frame_jacobian(model, ws, tip, JacobianFrame::kWorld, J);
-  r.jacobian.resize(6, model.dof);
-  r.jacobian.topRows<3>() = base.R * J.topRows<3>();
-  r.jacobian.bottomRows<3>() = base.R * J.bottomRows<3>();
-  r.twist = r.jacobian * r.qd;
+  const int n = model.dof;
+  r.jacobian.resize(6, n);
+  r.twist.setZero();
+  const Mat3& Rb = base.R;
+  for (int j = 0; j < n; ++j) {  // base axes to world, and the tip twist J qd
+    for (int half = 0; half < 6; half += 3) {
+      const double x = J(half, j), y = J(half + 1, j), z = J(half + 2, j);
+      for (int row = 0; row < 3; ++row) {
+        const double value = Rb(row, 0) * x + Rb(row, 1) * y + Rb(row, 2) * z;
+        r.jacobian(half + row, j) = value;
+        r.twist[half + row] += value * r.qd[j];
+      }
+    }
+  }
 
   // The observer sees the joint effort net of the friction the model knows (URDF dynamics).
   JointVector tau_net = r.effort;
-  for (int i = 0; i < model.dof; ++i) {
+  for (int i = 0; i < n; ++i) {
     tau_net[i] -= model.damping[i] * r.qd[i] + model.friction[i] * std::tanh(r.qd[i] / 0.01);
   }
-  observer_update(c.observer[a], model, ws, r.q, r.qd, tau_net, c.dt);
+  // The kinematics of r.q are in ws: the observer's pass does not repeat them.
+  JointVector momentum, coriolis_transpose_qd, local_gravity;
+  JointMatrix* mass = nullptr;
+  if (shared) {
+    shared->handle = tip_in_base;
+    shared->has_mass = !(c.impedance[a].params.apparent_mass > 0.0);  // the passivity bound's M(q)
+    if (shared->has_mass) mass = &shared->mass;
+  }
+  JointVector& gravity = shared ? shared->gravity : local_gravity;
+  observer_terms_from_kinematics(model, ws, r.qd, momentum, coriolis_transpose_qd, gravity, mass);
+  observer_update_from_terms(c.observer[a], momentum, coriolis_transpose_qd, gravity, tau_net, c.dt);
   r.wrench = damped_wrench(r.jacobian, c.observer[a].residual, c.settings.wrench_damping);
   r.valid = true;
   return true;
@@ -182,7 +208,11 @@ void master_effort(AssistController& c, int pair, const PairCommand* command, ha
   ImpedanceReference ref;
   if (command) ref = impedance_reference(*command, &c.stiffness[pair]);
   ImpedanceOutput result;
-  impedance_step(c.impedance[pair], c.arms->model[a], c.arms->workspace[a], r.q, r.qd, ref, c.dt, result);
+  if (c.impedance[pair].handle_frame == c.arms->tip_frame[a]) {
+    impedance_step_with_terms(c.impedance[pair], c.arms->model[a], c.master_terms[pair], r.qd, ref, c.dt, result);
+  } else {
+    impedance_step(c.impedance[pair], c.arms->model[a], c.arms->workspace[a], r.q, r.qd, ref, c.dt, result);
+  }
   out.mode = HAL_MODE_EFFORT;
   out.amplifier_enable = 1;
   for (int i = 0; i < c.arms->model[a].dof; ++i) out.effort[i] = result.tau[i];

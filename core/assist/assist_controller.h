@@ -95,6 +95,9 @@ struct AssistController {
 
   MomentumObserver observer[kArmCount];
   ArmReading reading[kArmCount];
+  // Each master's model terms of this tick (handle pose and Jacobian in its base, g, M) from
+  // read_arm's single kinematics and observer pass, for its impedance controller.
+  ImpedanceArmTerms master_terms[kPairCount];
   PasswordFsm fsm;
   ConsoleEventDetector console;
   TouchSelection touch;

@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/model/dynamics.h"
 #include "core/model/kinematics.h"
+#include "core/model/momentum.h"
 
 namespace suture {
 
@@ -68,15 +68,38 @@ bool passivity_satisfied(double fixture_damping, double alpha, double mass) {
   return fixture_damping > alpha * mass;
 }
 
+void impedance_arm_terms(const ImpedanceController& c, const RobotModel& model, ModelWorkspace& ws,
+                         const JointVector& q, ImpedanceArmTerms& terms) {
+  forward_kinematics(model, ws, q);
+  terms.handle = frame_pose(model, ws, c.handle_frame);
+  frame_jacobian(model, ws, c.handle_frame, JacobianFrame::kWorld, terms.jacobian);
+  // g and M need no velocity: the momentum and C^T qd of a resting arm are zero and unused.
+  const JointVector rest = JointVector::Zero(model.dof);
+  JointVector momentum, coriolis_transpose_qd;
+  observer_terms_from_kinematics(model, ws, rest, momentum, coriolis_transpose_qd, terms.gravity, &terms.mass);
+  terms.has_mass = true;
+}
+
 void impedance_step(ImpedanceController& c, const RobotModel& model, ModelWorkspace& ws, const JointVector& q,
                     const JointVector& qd, const ImpedanceReference& ref, double dt, ImpedanceOutput& out) {
+  ImpedanceArmTerms terms;
+  impedance_arm_terms(c, model, ws, q, terms);
+  impedance_step_with_terms(c, model, terms, qd, ref, dt, out);
+}
+
+void impedance_step_with_terms(ImpedanceController& c, const RobotModel& model, const ImpedanceArmTerms& terms,
+                               const JointVector& qd, const ImpedanceReference& ref, double dt,
+                               ImpedanceOutput& out) {
   const ImpedanceParams& p = c.params;
   const int n = model.dof;
   ++c.ticks;
 
   out.tau.setZero(n);
-  out.gravity.setZero(n);
-  if (p.gravity_compensation) gravity_torques(model, ws, q, out.gravity);
+  if (p.gravity_compensation) {
+    out.gravity = terms.gravity;
+  } else {
+    out.gravity.setZero(n);
+  }
 
   // Stiffness of the tick and its rate.
   double k = 0.0, k_dot = 0.0, reported_peak = 0.0;
@@ -106,19 +129,14 @@ void impedance_step(ImpedanceController& c, const RobotModel& model, ModelWorksp
 
   // Apparent mass for the passivity bound (only needed while the fixture is engaged).
   out.apparent_mass = 0.0;
-  Jacobian J;
+  const Jacobian& J = terms.jacobian;
   if (out.fixture_active && !(p.apparent_mass > 0.0)) {
-    JointMatrix M;
-    mass_matrix(model, ws, q, M);
-    forward_kinematics(model, ws, q);
-    frame_jacobian(model, ws, c.handle_frame, JacobianFrame::kWorld, J);
-    out.apparent_mass = translational_apparent_mass(M, J, p.max_apparent_mass);
-  } else {
-    forward_kinematics(model, ws, q);
-    frame_jacobian(model, ws, c.handle_frame, JacobianFrame::kWorld, J);
-    if (out.fixture_active) out.apparent_mass = p.apparent_mass;
+    out.apparent_mass =
+        terms.has_mass ? translational_apparent_mass(terms.mass, J, p.max_apparent_mass) : p.max_apparent_mass;
+  } else if (out.fixture_active) {
+    out.apparent_mass = p.apparent_mass;
   }
-  out.handle = frame_pose(model, ws, c.handle_frame);
+  out.handle = terms.handle;
   out.twist = J * qd;
   const Vec3 v = out.twist.head<3>();
   const Vec3 omega = out.twist.tail<3>();

@@ -119,10 +119,33 @@ bool impedance_init(ImpedanceController& controller, const RobotModel& model, co
 // k_min), clears the alpha peak and the counters.
 void impedance_reset(ImpedanceController& controller);
 
-// One control period: q, qd measured (size model.dof); ref in the world frame.
+// One control period: q, qd measured (size model.dof); ref in the world frame. Computes the arm
+// terms below at q (impedance_arm_terms), then impedance_step_with_terms.
 void impedance_step(ImpedanceController& controller, const RobotModel& model, ModelWorkspace& ws,
                     const JointVector& q, const JointVector& qd, const ImpedanceReference& ref, double dt,
                     ImpedanceOutput& out);
+
+// What the law needs of the arm's model at this tick's q, MTM base frame. The assistive tick has
+// all of it from its estimation pass (forward kinematics, tip Jacobian, observer terms) and hands
+// it over instead of recomputing it.
+struct ImpedanceArmTerms {
+  Pose handle;            // handle frame in the MTM base
+  Jacobian jacobian;      // handle Jacobian, MTM base axes (JacobianFrame::kWorld), 6 x dof
+  JointVector gravity;    // g(q) (used with gravity_compensation)
+  JointMatrix mass;       // M(q): read while the fixture is on with apparent_mass <= 0
+  bool has_mass = false;  // false there: the bound takes max_apparent_mass (the most damping)
+};
+
+// The terms at q for the controller's handle frame: one forward kinematics pass, the Jacobian,
+// g and M from observer_terms_from_kinematics. No allocation.
+void impedance_arm_terms(const ImpedanceController& controller, const RobotModel& model, ModelWorkspace& ws,
+                         const JointVector& q, ImpedanceArmTerms& terms);
+
+// One control period on terms already computed at this tick's q (impedance_step without the
+// model pass); qd measured.
+void impedance_step_with_terms(ImpedanceController& controller, const RobotModel& model,
+                               const ImpedanceArmTerms& terms, const JointVector& qd,
+                               const ImpedanceReference& ref, double dt, ImpedanceOutput& out);
 
 // The largest eigenvalue of Lambda_p = (J_p M^-1 J_p^T)^-1 (kg), J_p = rows 0-2 of J; capped at
 // max_mass (returned when J_p M^-1 J_p^T is singular). No allocation.

@@ -1,5 +1,6 @@
 #include "core/assist/slave_ik.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -12,7 +13,6 @@ namespace suture {
 
 namespace {
 
-using Mat6 = Eigen::Matrix<double, 6, 6>;
 constexpr int kT = kSlaveTaskJoints;
 
 double shaft_depth_of(const RobotModel& model, ModelWorkspace& ws, const JointVector& q, int insertion, int shaft_end) {
@@ -21,24 +21,14 @@ double shaft_depth_of(const RobotModel& model, ModelWorkspace& ws, const JointVe
   return ws.body_pose[shaft_end].p.dot(axis);
 }
 
-// Damped least squares on the columns not in `fixed`: x = V diag(s / (s^2 + l^2)) U^T b.
-Vec6 dls_solve(const Mat6& A, const Vec6& b, const bool fixed[kT], double lambda) {
-  Mat6 Am = A;
-  for (int j = 0; j < kT; ++j)
-    if (fixed[j]) Am.col(j).setZero();
-  const Eigen::JacobiSVD<Mat6> svd(Am, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Vec6 s = svd.singularValues();
-  const Vec6 ub = svd.matrixU().transpose() * b;
-  Vec6 x = Vec6::Zero();
-  const double l2 = lambda * lambda;
-  const double tiny = 1e-10 * std::max(s[0], 1e-12);
-  for (int i = 0; i < kT; ++i) {
-    if (s[i] <= tiny) continue;  // a removed column or an exact singularity
-    x += svd.matrixV().col(i) * (s[i] / (s[i] * s[i] + l2) * ub[i]);
-  }
-  for (int j = 0; j < kT; ++j)
-    if (fixed[j]) x[j] = 0.0;
-  return x;
+// The tick's solver: the normal equations where they are safe, the SVD form where not (or when
+// the parameters ask for it). normal = A^T A.
+Vec6 dls_solve(const SlaveIkParams& p, const Mat6& A, const Mat6& normal, const Vec6& b, const bool fixed[kT],
+               double lambda, bool* used_svd) {
+  Vec6 x;
+  if (!p.always_svd && damped_least_squares_normal(normal, A.transpose() * b, fixed, lambda, x)) return x;
+  *used_svd = true;
+  return damped_least_squares_svd(A, b, fixed, lambda);
 }
 
 double velocity_limit(const RobotModel& model, const SlaveIkParams& p, int i) {
@@ -64,6 +54,53 @@ Vec6 twist_world_to_base(const Pose& base_in_world, const Vec6& twist_world) {
   out.head<3>() = base_in_world.R.transpose() * twist_world.head<3>();
   out.tail<3>() = base_in_world.R.transpose() * twist_world.tail<3>();
   return out;
+}
+
+Vec6 damped_least_squares_svd(const Mat6& A, const Vec6& b, const bool fixed[kSlaveTaskJoints], double lambda) {
+  Mat6 Am = A;
+  for (int j = 0; j < kT; ++j)
+    if (fixed[j]) Am.col(j).setZero();
+  const Eigen::JacobiSVD<Mat6> svd(Am, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Vec6 s = svd.singularValues();
+  const Vec6 ub = svd.matrixU().transpose() * b;
+  Vec6 x = Vec6::Zero();
+  const double l2 = lambda * lambda;
+  const double tiny = 1e-10 * std::max(s[0], 1e-12);
+  for (int i = 0; i < kT; ++i) {
+    if (s[i] <= tiny) continue;  // a removed column or an exact singularity
+    x += svd.matrixV().col(i) * (s[i] / (s[i] * s[i] + l2) * ub[i]);
+  }
+  for (int j = 0; j < kT; ++j)
+    if (fixed[j]) x[j] = 0.0;
+  return x;
+}
+
+bool damped_least_squares_normal(const Mat6& normal, const Vec6& At_b, const bool fixed[kSlaveTaskJoints],
+                                 double lambda, Vec6& x) {
+  Mat6 K = normal;
+  Vec6 r = At_b;
+  const double l2 = lambda * lambda;
+  for (int j = 0; j < kT; ++j) {
+    if (fixed[j]) {
+      K.row(j).setZero();
+      K.col(j).setZero();
+      K(j, j) = 1.0;
+      r[j] = 0.0;
+    } else {
+      K(j, j) += l2;
+    }
+  }
+  const Eigen::LLT<Mat6> llt(K);
+  if (llt.info() != Eigen::Success) return false;
+  // cond(K) <= trace(K) trace(K^-1), as each trace bounds its extreme eigenvalue, and
+  // trace(K^-1) = ||L^-1||_F^2.
+  Mat6 L_inverse = Mat6::Identity();
+  llt.matrixL().solveInPlace(L_inverse);
+  if (!(K.trace() * L_inverse.squaredNorm() <= kSlaveIkMaxNormalCondition)) return false;
+  x = llt.solve(r);
+  for (int j = 0; j < kT; ++j)
+    if (fixed[j]) x[j] = 0.0;
+  return true;
 }
 
 double slave_ik_damping(const SlaveIkParams& p, double w) {
@@ -167,8 +204,10 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
   out.manipulability = std::fabs(A.determinant());
   out.damping = slave_ik_damping(p, out.manipulability);
 
+  const Mat6 normal = A.transpose() * A;
   bool fixed[kT] = {false, false, false, false, false, false};
-  Vec6 qd = dls_solve(A, b, fixed, out.damping);
+  out.used_svd = false;
+  Vec6 qd = dls_solve(p, A, normal, b, fixed, out.damping, &out.used_svd);
 
   // Velocity limits: one factor for the whole motion.
   double vlim[kT];
@@ -209,7 +248,7 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
     fixed_value[worst] = std::clamp(qd[worst], lo[worst], hi[worst]);
     out.limited_joints |= static_cast<uint8_t>(1u << worst);
     const Vec6 residual = b - A * fixed_value;
-    const Vec6 free = dls_solve(A, residual, fixed, out.damping);
+    const Vec6 free = dls_solve(p, A, normal, residual, fixed, out.damping, &out.used_svd);
     for (int i = 0; i < kT; ++i) qd[i] = fixed[i] ? fixed_value[i] : free[i];
   }
   for (int i = 0; i < kT; ++i) {

@@ -12,6 +12,10 @@
 //   2. Damped least squares qd = V diag(sigma_i / (sigma_i^2 + lambda^2)) U^T S v, with the
 //      manipulability w = sigma_1 ... sigma_6 = |det A| and
 //      lambda^2 = lambda_max^2 (1 - w / w0)^2 for w < w0, 0 otherwise (Nakamura-Hanafusa).
+//      Solved as (A^T A + lambda^2 I) qd = A^T S v by Cholesky, the same solution (V diag(...) U^T
+//      = (A^T A + lambda^2)^-1 A^T), positive definite whenever lambda > 0 or A is regular; the SVD
+//      form is kept for what is left: a failed factorisation or a bound on cond(A^T A + lambda^2 I)
+//      above kSlaveIkMaxNormalCondition (squaring the condition number would cost digits).
 //   3. Velocity limits: if some |qd_i| > v_max_i, the whole qd (and the task) is scaled down by
 //      one factor, so the direction of the twist is kept.
 //   4. Position limits and the RCM depth: each joint gets a velocity interval [lo_i, hi_i]
@@ -38,6 +42,10 @@
 namespace suture {
 
 constexpr int kSlaveTaskJoints = 6;
+// Above this bound on the condition number of the normal equations the SVD form solves step 2.
+constexpr double kSlaveIkMaxNormalCondition = 1e10;
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
 
 struct SlaveIkParams {
   double length_scale = 0.1;              // L, m
@@ -53,6 +61,7 @@ struct SlaveIkParams {
   int shaft_end_joint = 4;                // its axis crosses the shaft at the shaft end (wrist pitch)
   double max_tracking_error_revolute = 0.05;   // rad: |q_s - q| above this is flagged
   double max_tracking_error_prismatic = 0.005; // m
+  bool always_svd = false;                // step 2 by the SVD form every time (the reference)
 };
 
 struct SlaveIkOutput {
@@ -69,6 +78,7 @@ struct SlaveIkOutput {
   bool rcm_limited = false;            // a retraction towards the RCM was slowed or stopped
   bool tracking_error = false;         // the measurement is far from the setpoint
   bool finite = true;                  // false: non-finite twist or state; nothing moved
+  bool used_svd = false;               // step 2 fell back to (or was asked for) the SVD form
 };
 
 struct SlaveIk {
@@ -100,6 +110,15 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
 
 // A world-frame twist of a point in the base frame's axes (same reference point): both parts rotate.
 Vec6 twist_world_to_base(const Pose& base_in_world, const Vec6& twist_world);
+
+// Step 2 on the columns not in `fixed` (held joints: x_j = 0), two ways.
+// SVD form: x = V diag(s_i / (s_i^2 + lambda^2)) U^T b over A with the fixed columns zeroed,
+// singular values <= 1e-10 s_1 skipped.
+Vec6 damped_least_squares_svd(const Mat6& A, const Vec6& b, const bool fixed[kSlaveTaskJoints], double lambda);
+// Normal equations: (A_f^T A_f + lambda^2 I) x_f = A_f^T b by Cholesky, from normal = A^T A and
+// At_b = A^T b. false (x untouched) when the factorisation fails or cond > kSlaveIkMaxNormalCondition.
+bool damped_least_squares_normal(const Mat6& normal, const Vec6& At_b, const bool fixed[kSlaveTaskJoints],
+                                 double lambda, Vec6& x);
 
 // lambda of step 2 for a manipulability w.
 double slave_ik_damping(const SlaveIkParams& params, double manipulability);

@@ -25,16 +25,49 @@ const JointVector& observer_update(MomentumObserver& obs, const RobotModel& mode
   }
   JointVector momentum, coriolis_transpose_qd, g;
   observer_terms(model, ws, q, qd, momentum, coriolis_transpose_qd, g);
-  obs.integral += (tau + coriolis_transpose_qd - g + obs.residual) * dt;
+  return observer_update_from_terms(obs, momentum, coriolis_transpose_qd, g, tau, dt);
+}
+
+const JointVector& observer_update_from_terms(MomentumObserver& obs, const JointVector& momentum,
+                                              const JointVector& coriolis_transpose_qd, const JointVector& gravity,
+                                              const JointVector& tau, double dt) {
+  if (!obs.started) {
+    obs.initial_momentum = momentum;
+    obs.integral = JointVector::Zero(momentum.size());
+    obs.residual = JointVector::Zero(momentum.size());
+    obs.started = true;
+    return obs.residual;
+  }
+  obs.integral += (tau + coriolis_transpose_qd - gravity + obs.residual) * dt;
   obs.residual = obs.gain * (momentum - obs.initial_momentum - obs.integral);
   return obs.residual;
 }
 
+// J J^T and J r written out over the (at most kMaxJoints) columns: Eigen's product with a
+// dynamic inner size goes through its general matrix kernel.
 Vec6 damped_wrench(const Jacobian& J, const JointVector& residual, double lambda) {
-  Eigen::Matrix<double, 6, 6> A = J * J.transpose();
-  A.diagonal().array() += lambda * lambda;
-  const Vec6 b = J * residual;
-  return A.ldlt().solve(b);
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  const int n = static_cast<int>(J.cols());
+  const double* Jd = J.data();  // column-major 6 x n
+  Mat6 A = Mat6::Zero();
+  Vec6 b = Vec6::Zero();
+  for (int k = 0; k < n; ++k) {
+    const double* col = Jd + 6 * k;
+    const double rk = residual[k];
+    for (int c = 0; c < 6; ++c) {
+      b[c] += col[c] * rk;
+      for (int r = c; r < 6; ++r) A(r, c) += col[r] * col[c];
+    }
+  }
+  for (int c = 0; c < 6; ++c) {
+    A(c, c) += lambda * lambda;
+    for (int r = c + 1; r < 6; ++r) A(c, r) = A(r, c);
+  }
+  if (lambda > 0.0) {
+    const Eigen::LLT<Mat6> llt(A);
+    if (llt.info() == Eigen::Success) return llt.solve(b);
+  }
+  return A.ldlt().solve(b);  // the pivoting handles a singular J J^T (lambda = 0)
 }
 
 }  // namespace suture

@@ -27,9 +27,17 @@ void observer_reset(MomentumObserver& obs, const RobotModel& model, ModelWorkspa
 const JointVector& observer_update(MomentumObserver& obs, const RobotModel& model, ModelWorkspace& ws,
                                    const JointVector& q, const JointVector& qd, const JointVector& tau, double dt);
 
+// One period from the terms the caller already has (observer_terms_from_kinematics at this
+// tick's q, qd): the update of observer_update without its own model pass. The first call after
+// construction starts the observer there (p(0) = momentum, r = 0), as observer_reset does.
+const JointVector& observer_update_from_terms(MomentumObserver& obs, const JointVector& momentum,
+                                              const JointVector& coriolis_transpose_qd, const JointVector& gravity,
+                                              const JointVector& tau, double dt);
+
 // The wrench w with J^T w = r in the damped least-squares sense:
 // w = (J J^T + lambda^2 I)^-1 J r. lambda = 0 gives the least-squares solution where J has
-// full row rank; lambda > 0 keeps it bounded near singularities.
+// full row rank; lambda > 0 keeps it bounded near singularities. A Cholesky factorisation of the
+// 6x6 system (positive definite for lambda > 0), the pivoting LDLT for lambda = 0.
 Vec6 damped_wrench(const Jacobian& J, const JointVector& residual, double lambda);
 
 }  // namespace suture

@@ -13,4 +13,13 @@ namespace suture {
 void observer_terms(const RobotModel& model, ModelWorkspace& ws, const JointVector& q, const JointVector& qd,
                     JointVector& momentum, JointVector& coriolis_transpose_qd, JointVector& gravity);
 
+// The same terms from the kinematics already in ws: forward_kinematics(model, ws, q) must be the
+// last thing that ran on ws (the control tick has just done it for the tip pose and Jacobian, so
+// the pass is not repeated). With mass != nullptr it also gives M(q), the composite rigid body
+// algorithm on the composite inertias the gravity sum already accumulates (what mass_matrix()
+// gives, without its own kinematics pass). ws keeps the kinematics of q.
+void observer_terms_from_kinematics(const RobotModel& model, ModelWorkspace& ws, const JointVector& qd,
+                                    JointVector& momentum, JointVector& coriolis_transpose_qd, JointVector& gravity,
+                                    JointMatrix* mass = nullptr);
+
 }  // namespace suture

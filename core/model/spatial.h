@@ -55,4 +55,43 @@ inline Inertia inertia_in_base(const BodyInertia& body, const Pose& pose) {
   return out;
 }
 
+// The kernels the per-tick algorithms spend their time in, written out: at -O2 Eigen's
+// fixed-size 3x3 products are out-of-line calls.
+[[gnu::always_inline]] inline Vec3 mat_vec(const Mat3& A, const Vec3& x) {
+  const double x0 = x[0], x1 = x[1], x2 = x[2];
+  return Vec3(A(0, 0) * x0 + A(0, 1) * x1 + A(0, 2) * x2, A(1, 0) * x0 + A(1, 1) * x1 + A(1, 2) * x2,
+              A(2, 0) * x0 + A(2, 1) * x1 + A(2, 2) * x2);
+}
+
+// inertia_in_base written out: m, h = m c, I_o = R I_c R^T + m (|c|^2 1 - c c^T) with
+// c = R com + p (I_o symmetric: the upper triangle, mirrored).
+inline void base_inertia(const BodyInertia& body, const Pose& pose, double& mass, Vec3& first_moment, Mat3& second) {
+  const Mat3& R = pose.R;
+  const Mat3& Ic = body.inertia_about_com;
+  const double m = body.mass;
+  const Vec3 c = mat_vec(R, body.com) + pose.p;
+  double RI[3][3];
+  for (int r = 0; r < 3; ++r) {
+    for (int k = 0; k < 3; ++k) RI[r][k] = R(r, 0) * Ic(0, k) + R(r, 1) * Ic(1, k) + R(r, 2) * Ic(2, k);
+  }
+  const double c2 = c.squaredNorm();
+  for (int r = 0; r < 3; ++r) {
+    for (int k = r; k < 3; ++k) {
+      double value = RI[r][0] * R(k, 0) + RI[r][1] * R(k, 1) + RI[r][2] * R(k, 2) - m * c[r] * c[k];
+      if (r == k) value += m * c2;
+      second(r, k) = value;
+      second(k, r) = value;
+    }
+  }
+  mass = m;
+  first_moment = m * c;
+}
+
+// I v for a spatial inertia (m, h, I_o) and a motion (w; v0): (I_o w + h x v0; m v0 - h x w).
+[[gnu::always_inline]] inline void apply_inertia(double m, const Vec3& h, const Mat3& I, const Vec3& w,
+                                                 const Vec3& v0, Vec3& top, Vec3& bottom) {
+  top = mat_vec(I, w) + h.cross(v0);
+  bottom = m * v0 - h.cross(w);
+}
+
 }  // namespace suture::spatial
