@@ -8,15 +8,19 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <random>
+#include <vector>
 
+#include "core/assist/assist_controller.h"
 #include "core/assist/impedance.h"
 #include "core/assist/slave_ik.h"
 #include "core/assist/stiffness_filter.h"
 #include "core/assist/stitch_adaptation.h"
 #include "core/model/dynamics.h"
 #include "core/model/kinematics.h"
+#include "core/model/momentum.h"
 #include "core/model/urdf_loader.h"
 #include "test/support/alloc_counter.h"
+#include "test/support/assist_rig.h"
 
 using namespace suture;
 
@@ -762,6 +766,393 @@ TEST(SlaveIk, WorldTwistIsRotatedIntoTheBase) {
   EXPECT_NEAR((base.R * tb.tail<3>() - tw.tail<3>()).norm(), 0.0, 1e-15);
 }
 
+namespace {
+
+// A = S J(q) of step 1, as slave_ik_step builds it.
+Mat6 scaled_task_jacobian(Arm& s, const JointVector& q, double length_scale) {
+  forward_kinematics(s.model, s.ws, q);
+  Jacobian J;
+  frame_jacobian(s.model, s.ws, s.tip, JacobianFrame::kWorld, J);
+  Mat6 A = J.leftCols<kSlaveTaskJoints>();
+  A.topRows<3>() /= length_scale;
+  return A;
+}
+
+// Damped least squares on the free columns with dense Eigen in the row-space form
+// A_f^T (A_f A_f^T + l^2 I)^-1 b (lambda > 0), or the minimum-norm least-squares solution of a
+// complete orthogonal decomposition (lambda = 0): neither is the code under test's formula.
+Vec6 dense_damped_least_squares(const Mat6& A, const Vec6& b, const bool fixed[6], double lambda) {
+  std::vector<int> free;
+  for (int j = 0; j < 6; ++j)
+    if (!fixed[j]) free.push_back(j);
+  Eigen::MatrixXd Af(6, static_cast<Eigen::Index>(free.size()));
+  for (size_t k = 0; k < free.size(); ++k) Af.col(static_cast<Eigen::Index>(k)) = A.col(free[k]);
+  Eigen::VectorXd xf;
+  if (lambda > 0.0) {
+    const Eigen::MatrixXd G = Af * Af.transpose() + lambda * lambda * Eigen::MatrixXd::Identity(6, 6);
+    xf = Af.transpose() * G.fullPivLu().solve(Eigen::VectorXd(b));
+  } else {
+    xf = Af.completeOrthogonalDecomposition().solve(Eigen::VectorXd(b));
+  }
+  Vec6 x = Vec6::Zero();
+  for (size_t k = 0; k < free.size(); ++k) x[free[k]] = xf[static_cast<Eigen::Index>(k)];
+  return x;
+}
+
+}  // namespace
+
+// Step 2's Cholesky of the normal equations against its SVD form and a dense solution, on random
+// configurations (with the damping of their manipulability, and at lambda_max), with held
+// joints, and towards the remote-centre singularity (insertion q2 -> 0.0156 m: the tip at the RCM).
+TEST(SlaveIk, NormalEquationsEqualTheSvdFormAndADenseSolution) {
+  Arm s;
+  load_psm(s);
+  const SlaveIkParams p;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::uniform_int_distribution<int> pick(0, 5);
+  const double rcm = 0.4318 - 0.4162;  // q2 with the shaft end at the RCM
+  int solved = 0, damped = 0, near_singular = 0;
+  double worst = 0.0;
+  for (int trial = 0; trial < 400; ++trial) {
+    JointVector q(7);
+    q << 1.5 * u(rng), 0.9 * u(rng), 0.13 + 0.1 * u(rng), 4.0 * u(rng), 1.35 * u(rng), 1.35 * u(rng), 0.3;
+    if (trial % 4 == 3) q[2] = rcm + std::pow(10.0, -1.0 - 4.0 * (0.5 + 0.5 * u(rng)));  // 0.1 m .. 10 um off
+    const Mat6 A = scaled_task_jacobian(s, q, p.length_scale);
+    Vec6 b;
+    for (int i = 0; i < 6; ++i) b[i] = u(rng);
+    const double w = std::fabs(A.determinant());
+    bool fixed[6] = {false, false, false, false, false, false};
+    const int held = trial % 3;  // 0, 1 or 2 joints held at a bound
+    for (int k = 0; k < held; ++k) fixed[pick(rng)] = true;
+    for (const double lambda : {slave_ik_damping(p, w), p.max_damping}) {
+      Vec6 x;
+      ASSERT_TRUE(damped_least_squares_normal(A.transpose() * A, A.transpose() * b, fixed, lambda, x))
+          << "trial " << trial << " w " << w << " lambda " << lambda;
+      const Vec6 svd = damped_least_squares_svd(A, b, fixed, lambda);
+      const Vec6 dense = dense_damped_least_squares(A, b, fixed, lambda);
+      const double scale = 1.0 + svd.norm();
+      EXPECT_NEAR((x - svd).norm(), 0.0, 1e-9 * scale) << "trial " << trial << " lambda " << lambda;
+      EXPECT_NEAR((x - dense).norm(), 0.0, 1e-9 * scale) << "trial " << trial << " lambda " << lambda;
+      for (int j = 0; j < 6; ++j) {
+        if (fixed[j]) {
+          EXPECT_EQ(x[j], 0.0);
+        }
+      }
+      worst = std::fmax(worst, (x - svd).norm() / scale);
+      ++solved;
+      if (lambda > 0.0) ++damped;
+      if (w < 0.1) ++near_singular;
+    }
+  }
+  std::printf("[ figures ] normal equations vs SVD form: %d solves (%d damped, %d with w < 0.1), worst %.1e\n", solved,
+              damped, near_singular, worst);
+  EXPECT_GT(near_singular, 40);
+  EXPECT_GT(solved - damped, 100);  // undamped (w >= w0) solves were exercised too
+}
+
+// Where the normal equations cannot be trusted (an exactly singular A without damping, which only
+// a zero w0 allows) they refuse, and the step takes the SVD form.
+TEST(SlaveIk, ExactSingularityWithoutDampingFallsBackToTheSvdForm) {
+  Arm s;
+  load_psm(s);
+  JointVector q = psm_pose();
+  q[2] = 0.4318 - 0.4162;  // tool tip origin ... shaft end at the RCM: yaw and pitch move nothing
+  q[4] = q[5] = 0.0;
+  Mat6 A = scaled_task_jacobian(s, q, 0.1);
+  A.col(0) = A.col(1) * 0.5;  // made exactly rank deficient whatever the tool geometry
+  Vec6 b;
+  b << 0.1, -0.2, 0.05, 0.3, 0.1, -0.2;
+  const bool none[6] = {false, false, false, false, false, false};
+  Vec6 x = Vec6::Constant(7.0);
+  EXPECT_FALSE(damped_least_squares_normal(A.transpose() * A, A.transpose() * b, none, 0.0, x));
+  EXPECT_EQ(x, Vec6::Constant(7.0));  // untouched
+  const Vec6 svd = damped_least_squares_svd(A, b, none, 0.0);
+  EXPECT_TRUE(svd.allFinite());
+  EXPECT_NEAR((svd - dense_damped_least_squares(A, b, none, 0.0)).norm(), 0.0, 1e-9 * (1 + svd.norm()));
+
+  // Through slave_ik_step: w0 = 0 (never damped) at the RCM singularity.
+  SlaveIkParams p;
+  p.manipulability_threshold = 0.0;
+  p.enforce_rcm_depth = false;
+  SlaveIk ik;
+  ASSERT_TRUE(slave_ik_init(ik, s.model, s.ws, p));
+  JointVector q_rcm = psm_pose();
+  q_rcm[2] = 0.4318 - 0.4162 - 0.0104;  // the tool tip's origin (10.4 mm past the shaft end) at the RCM
+  slave_ik_reset(ik, q_rcm);
+  SlaveIkOutput out;
+  Vec6 twist;
+  twist << 0.001, 0.0, 0.0, 0.0, 0.0, 0.0;
+  slave_ik_step(ik, s.model, s.ws, q_rcm, twist, 0.0, 0.001, out);
+  EXPECT_TRUE(out.velocity.allFinite());
+  EXPECT_EQ(out.damping, 0.0);
+}
+
+// slave_ik_step with the normal equations against the same step by the SVD form (always_svd),
+// tick by tick from the same state, along a random walk that meets the velocity and position
+// limits, the RCM depth and the damped region near the remote centre.
+TEST(SlaveIk, StepMatchesTheSvdFormTickByTick) {
+  Arm s;
+  load_psm(s);
+  for (const bool enforce_rcm : {true, false}) {
+    SlaveIkParams p;
+    p.enforce_rcm_depth = enforce_rcm;
+    SlaveIk ik;
+    ASSERT_TRUE(slave_ik_init(ik, s.model, s.ws, p));
+    SlaveIk reference_template = ik;
+    reference_template.params.always_svd = true;
+    JointVector q = psm_pose();
+    q[2] = enforce_rcm ? 0.07 : 0.03;
+    slave_ik_reset(ik, q);
+    std::mt19937 rng(enforce_rcm ? 5 : 6);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Vec6 twist = Vec6::Zero();
+    int limited = 0, rcm_limited = 0, damped = 0, scaled = 0, fell_back = 0, borderline = 0;
+    double worst = 0.0;
+    for (int tick = 0; tick < 3000; ++tick) {
+      if (tick % 200 == 0) {
+        twist << 0.05 * u(rng), 0.05 * u(rng), 0.06 * u(rng), 3.0 * u(rng), 3.0 * u(rng), 3.0 * u(rng);
+        if (tick % 1000 == 0) twist *= 20.0;  // beyond the velocity limits
+      }
+      SlaveIk reference = reference_template;
+      reference.setpoint = ik.setpoint;
+      reference.initialized = ik.initialized;
+      SlaveIkOutput out, ref_out;
+      slave_ik_step(reference, s.model, s.ws, q, twist, 0.2, 0.002, ref_out);
+      slave_ik_step(ik, s.model, s.ws, q, twist, 0.2, 0.002, out);
+      // A joint scaled to exactly its velocity limit is flagged by the final clamp when rounding
+      // leaves it a hair beyond: that flag may differ between two solvers; no other may.
+      const uint8_t differing = out.limited_joints ^ ref_out.limited_joints;
+      for (int i = 0; i < 6; ++i) {
+        if (!(differing & (1u << i))) continue;
+        EXPECT_NEAR(std::fabs(ref_out.velocity[i]), s.model.velocity_max[i], 1e-12) << "tick " << tick << " joint " << i;
+        ++borderline;
+      }
+      ASSERT_EQ(out.refused_below_depth, ref_out.refused_below_depth) << tick;
+      ASSERT_EQ(out.rcm_limited, ref_out.rcm_limited) << tick;
+      const double error = (out.velocity - ref_out.velocity).cwiseAbs().maxCoeff();
+      EXPECT_LT(error, 1e-9 * (1.0 + ref_out.velocity.norm())) << tick;
+      EXPECT_LT((out.setpoint - ref_out.setpoint).cwiseAbs().maxCoeff(), 1e-11) << tick;
+      worst = std::fmax(worst, error);
+      limited += out.limited_joints != 0 && out.velocity_scale == 1.0;  // by a position bound
+      rcm_limited += out.rcm_limited;
+      damped += out.damping > 0.0;
+      scaled += out.velocity_scale < 1.0;
+      fell_back += out.used_svd;
+      q = out.setpoint;  // an ideal position-mode arm
+    }
+    std::printf("[ figures ] IK step vs SVD form (rcm %s): 3000 ticks, %d at a position bound (%d RCM), %d damped, %d scaled, %d SVD "
+                "fallbacks, worst |dqd| %.1e, %d velocity-limit flags differing\n",
+                enforce_rcm ? "on" : "off", limited, rcm_limited, damped, scaled, fell_back, worst, borderline);
+    EXPECT_GT(limited, 100);
+    EXPECT_GT(scaled, 10);
+    EXPECT_GT(damped, 50);
+    if (enforce_rcm) {
+      EXPECT_GT(rcm_limited, 0);
+    }
+  }
+}
+
+// The master impedance on terms handed over (as the tick's read_arm builds them: one kinematics
+// pass, observer_terms_from_kinematics with M) against the terms computed by the standalone
+// functions (Newton-Euler g, CRBA M, frame_jacobian), and against impedance_step itself.
+TEST(MasterImpedance, SharedTermsGiveTheTorquesOfTheStandaloneComputation) {
+  Arm m;
+  load_mtm(m);
+  ImpedanceController tick_controller, standalone_controller, step_controller;
+  ImpedanceParams params = quiet_params();
+  params.filter_stiffness = false;
+  ASSERT_TRUE(impedance_init(tick_controller, m.model, params, Pose::identity()));
+  standalone_controller = step_controller = tick_controller;
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  ModelWorkspace other_ws;
+  double worst = 0.0;
+  for (int tick = 0; tick < 400; ++tick) {
+    JointVector q = mtm_pose(), qd(8);
+    for (int i = 0; i < 8; ++i) q[i] += 0.3 * std::sin(0.01 * tick + i), qd[i] = 0.3 * u(rng);
+    ImpedanceReference ref;
+    const Pose x = fk(m, q);
+    ref.pose.p = x.p + Vec3(0.004 * u(rng), 0.004 * u(rng), 0.004 * u(rng));
+    ref.twist << 0.02 * u(rng), 0.02 * u(rng), 0.02 * u(rng), 0.0, 0.0, 0.0;
+    ref.stiffness = tick < 20 ? 0.0 : std::min(300.0, 75.0 + 2.0 * tick);  // off, then ramping
+    ref.stiffness_rate = tick < 20 ? 0.0 : 2.0;
+
+    ImpedanceArmTerms shared;  // as read_arm builds it
+    forward_kinematics(m.model, m.ws, q);
+    shared.handle = frame_pose(m.model, m.ws, m.tip);
+    frame_jacobian(m.model, m.ws, m.tip, JacobianFrame::kWorld, shared.jacobian);
+    JointVector momentum, coriolis_transpose_qd;
+    observer_terms_from_kinematics(m.model, m.ws, qd, momentum, coriolis_transpose_qd, shared.gravity, &shared.mass);
+    shared.has_mass = true;
+
+    ImpedanceArmTerms standalone;
+    gravity_torques(m.model, other_ws, q, standalone.gravity);
+    mass_matrix(m.model, other_ws, q, standalone.mass);
+    forward_kinematics(m.model, other_ws, q);
+    standalone.handle = frame_pose(m.model, other_ws, m.tip);
+    frame_jacobian(m.model, other_ws, m.tip, JacobianFrame::kWorld, standalone.jacobian);
+    standalone.has_mass = true;
+
+    ImpedanceOutput a, b, c;
+    impedance_step_with_terms(tick_controller, m.model, shared, qd, ref, 0.001, a);
+    impedance_step_with_terms(standalone_controller, m.model, standalone, qd, ref, 0.001, b);
+    impedance_step(step_controller, m.model, other_ws, q, qd, ref, 0.001, c);
+    ASSERT_EQ(a.fixture_active, b.fixture_active);
+    EXPECT_NEAR(a.apparent_mass, b.apparent_mass, 1e-10 * (1 + b.apparent_mass)) << tick;
+    EXPECT_NEAR(a.fixture_damping, b.fixture_damping, 1e-10 * (1 + b.fixture_damping)) << tick;
+    const double error = (a.tau - b.tau).cwiseAbs().maxCoeff();
+    EXPECT_LT(error, 1e-10) << tick;
+    EXPECT_LT((a.tau - c.tau).cwiseAbs().maxCoeff(), 1e-10) << tick;
+    EXPECT_LT((a.twist - b.twist).norm(), 1e-12) << tick;
+    worst = std::fmax(worst, error);
+  }
+  EXPECT_GT(tick_controller.ticks, 0u);
+  EXPECT_LT(worst, 1e-10);
+
+  // Terms without M while the fixture is on: the bound takes the ceiling (the most damping).
+  ImpedanceArmTerms no_mass;
+  impedance_arm_terms(tick_controller, m.model, m.ws, mtm_pose(), no_mass);
+  no_mass.has_mass = false;
+  ImpedanceReference ref;
+  ref.pose.p = fk(m, mtm_pose()).p;
+  ref.stiffness = 300.0;
+  ImpedanceOutput out;
+  impedance_step_with_terms(tick_controller, m.model, no_mass, JointVector::Zero(8), ref, 0.001, out);
+  EXPECT_EQ(out.apparent_mass, params.max_apparent_mass);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The assisted tick's shared terms against the computation each part used to do on its own
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+struct TickReference {
+  double observer = 0.0, wrench = 0.0, jacobian = 0.0, master_effort = 0.0, slave_setpoint = 0.0;
+  int fixture_ticks = 0, moving_slave_ticks = 0;
+};
+
+// One tick of the real loop, then each arm redone from scratch with the standalone functions on a
+// workspace of its own: the observer from the full matrices (mass_matrix, coriolis_matrix,
+// Newton-Euler g), the J^-T by a dense solve, the master impedance on g, M and J computed apart,
+// the slave IK by the SVD form, all from the parts' state before the tick.
+void check_tick_against_standalone(test_support::AssistRig& rig, TickReference* worst) {
+  AssistController& c = rig.assist;
+  MomentumObserver observer_before[kArmCount];
+  for (int a = 0; a < kArmCount; ++a) observer_before[a] = c.observer[a];
+  ImpedanceController impedance_before[kPairCount];
+  SlaveIk ik_before[kPairCount];
+  for (int pair = 0; pair < kPairCount; ++pair) impedance_before[pair] = c.impedance[pair], ik_before[pair] = c.ik[pair];
+  const uint64_t ticks = c.ticks;
+  rig.loop.run(1);
+  ASSERT_EQ(c.ticks, ticks + 1);
+  ASSERT_EQ(c.status.faults, 0u);
+  const hal_output_frame& out = rig.loop.last_output();
+  static ModelWorkspace ws;
+  for (int a = 0; a < kArmCount; ++a) {
+    const RobotModel& model = rig.arms.model[a];
+    const ArmReading& r = c.reading[a];
+    const int n = model.dof;
+    JointMatrix M, C;
+    JointVector g;
+    mass_matrix(model, ws, r.q, M);
+    coriolis_matrix(model, ws, r.q, r.qd, C);
+    gravity_torques(model, ws, r.q, g);
+    MomentumObserver o = observer_before[a];
+    ASSERT_TRUE(o.started);
+    JointVector tau(n);
+    for (int i = 0; i < n; ++i) {
+      tau[i] = r.effort[i] - model.damping[i] * r.qd[i] - model.friction[i] * std::tanh(r.qd[i] / 0.01);
+    }
+    o.integral += (tau + C.transpose() * r.qd - g + o.residual) * c.dt;
+    o.residual = o.gain * (M * r.qd - o.initial_momentum - o.integral);
+    worst->observer = std::fmax(worst->observer, (o.residual - c.observer[a].residual).cwiseAbs().maxCoeff());
+
+    forward_kinematics(model, ws, r.q);
+    Jacobian J;
+    frame_jacobian(model, ws, rig.arms.tip_frame[a], JacobianFrame::kWorld, J);
+    const Mat3& Rb = rig.arms.base_in_world[a].R;
+    Eigen::MatrixXd J_world(6, n);
+    J_world.topRows(3) = Rb * J.topRows<3>();
+    J_world.bottomRows(3) = Rb * J.bottomRows<3>();
+    worst->jacobian = std::fmax(worst->jacobian, (J_world - Eigen::MatrixXd(r.jacobian)).cwiseAbs().maxCoeff());
+    const double l = c.settings.wrench_damping;
+    const Eigen::MatrixXd G = J_world * J_world.transpose() + l * l * Eigen::MatrixXd::Identity(6, 6);
+    const Eigen::VectorXd wrench = G.fullPivLu().solve(J_world * Eigen::VectorXd(c.observer[a].residual));
+    worst->wrench = std::fmax(worst->wrench, (wrench - Eigen::VectorXd(r.wrench)).cwiseAbs().maxCoeff());
+
+    if (a < kPairCount) {  // a master: arm a is pair a's
+      ImpedanceArmTerms standalone;
+      standalone.gravity = g;
+      standalone.mass = M;
+      standalone.has_mass = true;
+      standalone.jacobian = J;
+      standalone.handle = frame_pose(model, ws, rig.arms.tip_frame[a]);
+      ImpedanceReference ref;
+      if (c.engaged[a]) ref = impedance_reference(c.command[a], &c.stiffness[a]);
+      ImpedanceOutput result;
+      impedance_step_with_terms(impedance_before[a], model, standalone, r.qd, ref, c.dt, result);
+      for (int i = 0; i < n; ++i) {
+        worst->master_effort = std::fmax(worst->master_effort, std::fabs(result.tau[i] - out.arm[a].effort[i]));
+      }
+      worst->fixture_ticks += result.fixture_active;
+    } else {
+      const int pair = a - kPairCount;
+      SlaveIk ik = ik_before[pair];
+      ik.params.always_svd = true;
+      const bool moving = c.engaged[pair] && !c.command[pair].slave_hold;
+      const Vec6 twist = moving ? twist_world_to_base(rig.arms.base_in_world[a], c.command[pair].slave_twist) : Vec6(Vec6::Zero());
+      SlaveIkOutput result;
+      slave_ik_step(ik, model, ws, r.q, twist, 0.0, c.dt, result);
+      for (int i = 0; i < kSlaveTaskJoints; ++i) {  // the jaw's rate is the loop's business
+        worst->slave_setpoint = std::fmax(worst->slave_setpoint, std::fabs(result.setpoint[i] - out.arm[a].position[i]));
+      }
+      worst->moving_slave_ticks += moving && twist.norm() > 0.0;
+    }
+  }
+}
+
+}  // namespace
+
+TEST(AssistTickTerms, EveryArmMatchesTheStandaloneComputation) {
+  test_support::AssistRig rig;
+  AssistSettings settings;
+  settings.insertion_paradigm = ParadigmKind::kSharedVirtualFixture;
+  std::string error;
+  ASSERT_TRUE(rig.open(settings, &error)) << error;
+  ASSERT_TRUE(test_support::place_psm1_at_path_start(rig, test_support::marks_selection(rig.world()), &error)) << error;
+  ASSERT_TRUE(test_support::select_marks_stitch(rig, &error)) << error;
+  rig.type("RR");
+  ASSERT_EQ(rig.assist.fsm.state, FsmState::kInsertionArmed);
+  TickReference worst;
+  for (int k = 0; k < 100 && !::testing::Test::HasFatalFailure(); ++k) check_tick_against_standalone(rig, &worst);
+  sim::HandImpedance relaxed;
+  relaxed.linear_stiffness = 0.0;
+  relaxed.linear_damping = 20.0;
+  rig.op().hold_handle_at(sim::Hand::kRight, rig.sim->arm(0).tip_pose_world(), relaxed);
+  rig.coag(true);
+  ASSERT_EQ(rig.assist.fsm.state, FsmState::kInsertionActive);
+  const StitchPlan plan = rig.assist.plan[0];
+  for (int k = 0; k < 400 && !::testing::Test::HasFatalFailure(); ++k) {
+    Vec3 direction = rig.assist.command[0].master_reference_twist.head<3>();
+    if (direction.norm() < 1e-4) direction = plan.frame.R * plan.path.tip_position_derivative(rig.assist.status.sigma);
+    rig.op().apply_hand_wrench(sim::Hand::kRight, direction.normalized(), Vec3::Zero());
+    check_tick_against_standalone(rig, &worst);
+  }
+  std::printf("[ figures ] tick vs standalone: observer %.1e N m, J %.1e, wrench %.1e, master effort %.1e N m, slave "
+              "set-point %.1e; %d ticks with the fixture on, %d with a moving slave\n",
+              worst.observer, worst.jacobian, worst.wrench, worst.master_effort, worst.slave_setpoint,
+              worst.fixture_ticks, worst.moving_slave_ticks);
+  EXPECT_LT(worst.observer, 1e-9);
+  EXPECT_LT(worst.jacobian, 1e-12);
+  EXPECT_LT(worst.wrench, 1e-9);
+  EXPECT_LT(worst.master_effort, 1e-9);
+  EXPECT_LT(worst.slave_setpoint, 1e-12);
+  EXPECT_GT(worst.fixture_ticks, 300);
+  EXPECT_GT(worst.moving_slave_ticks, 300);
+}
+
 // ---------------------------------------------------------------------------------------------
 // No allocation on the tick path
 // ---------------------------------------------------------------------------------------------
@@ -793,9 +1184,13 @@ TEST(AssistTickPath, AllocatesNothing) {
   PairCommand cmd;
   cmd.fixture_stiffness = 150.0;
 
+  ImpedanceArmTerms terms;
+  impedance_arm_terms(c, m.model, m.ws, qm, terms);
   test_support::AllocationScope scope;
   for (int i = 0; i < 20; ++i) {
     impedance_step(c, m.model, m.ws, qm, qdm, ref, 0.005, iout);
+    impedance_arm_terms(c, m.model, m.ws, qm, terms);
+    impedance_step_with_terms(c, m.model, terms, qdm, ref, 0.005, iout);
     impedance_step(c, m.model, m.ws, qm, qdm, impedance_reference(cmd), 0.005, iout);
     slave_ik_step(ik, s.model, s.ws, qs, twist, 0.5, 0.005, sout);
     stitch_adaptation_step(a, Vec3(3.0, -4.0, 5.0), (i % 4) == 0, 0.005);

@@ -2,11 +2,14 @@
 // a first-order lag of J^T F with time constant 1/K_I, and the damped inverse returns F.
 #include <gtest/gtest.h>
 
+#include <Eigen/SVD>
 #include <cmath>
+#include <random>
 
 #include "core/estimation/momentum_observer.h"
 #include "core/model/dynamics.h"
 #include "core/model/kinematics.h"
+#include "core/model/momentum.h"
 #include "core/model/urdf_loader.h"
 #include "test/support/alloc_counter.h"
 
@@ -129,6 +132,75 @@ TEST(MomentumObserver, DampedWrenchInvertsJacobianTranspose) {
   EXPECT_NEAR((back - w).norm(), 0.0, 1e-9);
 }
 
+// The tick's path (observer_terms_from_kinematics on its own kinematics, then
+// observer_update_from_terms) against the observer written out here from the full matrices:
+// p = M qd, C^T qd from coriolis_matrix, g from Newton-Euler, p(0) = M(q0) qd0.
+TEST(MomentumObserver, UpdateFromTermsMatchesTheFullMatrixObserver) {
+  Master m;
+  load_master(m);
+  const int n = m.model.dof;
+  const double dt = 1e-3;
+  MomentumObserver obs;
+  obs.gain = 50.0;
+  JointVector reference_residual, reference_integral, p0;
+  double worst = 0.0, largest = 0.0;
+  for (int k = 0; k < 600; ++k) {
+    const double t = k * dt;
+    JointVector q(n), qd(n), tau(n);
+    for (int i = 0; i < n; ++i) {
+      q[i] = 0.2 * std::sin(2.0 * t + i) + 0.1 * i;
+      qd[i] = 0.4 * std::cos(2.0 * t + i);
+      tau[i] = 0.3 * std::sin(5.0 * t - i);
+    }
+    forward_kinematics(m.model, m.ws, q);
+    JointVector momentum, coriolis_transpose_qd, gravity;
+    observer_terms_from_kinematics(m.model, m.ws, qd, momentum, coriolis_transpose_qd, gravity);
+    observer_update_from_terms(obs, momentum, coriolis_transpose_qd, gravity, tau, dt);
+
+    JointMatrix M, C;
+    JointVector g;
+    mass_matrix(m.model, m.obs_ws, q, M);
+    coriolis_matrix(m.model, m.obs_ws, q, qd, C);
+    gravity_torques(m.model, m.obs_ws, q, g);
+    if (k == 0) {
+      p0 = M * qd;
+      reference_integral = JointVector::Zero(n);
+      reference_residual = JointVector::Zero(n);
+    } else {
+      reference_integral += (tau + C.transpose() * qd - g + reference_residual) * dt;
+      reference_residual = obs.gain * (M * qd - p0 - reference_integral);
+    }
+    worst = std::fmax(worst, (obs.residual - reference_residual).cwiseAbs().maxCoeff());
+    largest = std::fmax(largest, reference_residual.cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(largest, 0.05);   // N m: the torques are not the model's, so r is far from 0
+  EXPECT_LT(worst, 1e-10);    // N m: rounding only
+}
+
+// damped_wrench against the SVD of J (another factorisation): w = U diag(s / (s^2 + l^2)) V^T r.
+TEST(MomentumObserver, DampedWrenchMatchesTheSvdForm) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 60; ++trial) {
+    const int n = 6 + trial % 3;
+    Jacobian J(6, n);
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < n; ++c) J(r, c) = u(rng) * (r < 3 ? 0.3 : 1.0);
+    if (trial % 5 == 0 && n > 6) J.col(n - 1).setZero();  // a gripper-like column: rank 6 still
+    JointVector residual(n);
+    for (int c = 0; c < n; ++c) residual[c] = u(rng);
+    const double lambda = trial % 4 == 0 ? 0.0 : (trial % 4 == 1 ? 1e-3 : 0.05);
+    const Eigen::MatrixXd Jd = J;
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Jd, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Eigen::VectorXd s = svd.singularValues();
+    Eigen::VectorXd scaled = svd.matrixV().transpose() * Eigen::VectorXd(residual);
+    for (int i = 0; i < s.size(); ++i) scaled[i] *= s[i] / (s[i] * s[i] + lambda * lambda);
+    const Eigen::VectorXd expected = svd.matrixU() * scaled;
+    const Vec6 w = damped_wrench(J, residual, lambda);
+    EXPECT_NEAR((w - expected).norm(), 0.0, 1e-10 * (1.0 + expected.norm())) << trial;
+  }
+}
+
 TEST(MomentumObserver, UpdateAllocatesNothing) {
   if (!test_support::allocation_counting_active()) GTEST_SKIP() << "sanitizer build owns malloc";
   Master m;
@@ -142,6 +214,10 @@ TEST(MomentumObserver, UpdateAllocatesNothing) {
   const test_support::AllocationScope scope;
   for (int k = 0; k < 100; ++k) {
     observer_update(obs, m.model, m.obs_ws, q, qd, tau, 1e-3);
+    forward_kinematics(m.model, m.ws, q);
+    JointVector momentum, coriolis_transpose_qd, gravity;
+    observer_terms_from_kinematics(m.model, m.ws, qd, momentum, coriolis_transpose_qd, gravity);
+    observer_update_from_terms(obs, momentum, coriolis_transpose_qd, gravity, tau, 1e-3);
     volatile double x = damped_wrench(J, obs.residual, 1e-3)[0];
     (void)x;
   }
