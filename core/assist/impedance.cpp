@@ -1,20 +1,14 @@
 #include "core/assist/impedance.h"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 
 #include "core/model/kinematics.h"
 #include "core/model/momentum.h"
+#include "core/model/small_cholesky.h"
 
 namespace suture {
-
-namespace {
-
-using JointBy3 = Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kMaxJoints, 3>;
-
-}  // namespace
 
 ImpedanceReference impedance_reference(const PairCommand& command, const StiffnessFilter* filter) {
   ImpedanceReference ref;
@@ -49,13 +43,28 @@ void impedance_reset(ImpedanceController& controller) {
   controller.saturated_ticks = 0;
 }
 
+// Lambda_p^-1 = J_p M^-1 J_p^T from a Cholesky factor of M, and its smallest eigenvalue in
+// closed form (3x3 symmetric).
 double translational_apparent_mass(const JointMatrix& M, const Jacobian& J, double max_mass) {
-  const Eigen::LLT<JointMatrix> llt(M);
-  if (llt.info() != Eigen::Success) return max_mass;
-  const JointBy3 Jpt = J.topRows<3>().transpose();
-  const JointBy3 X = llt.solve(Jpt);
-  const Mat3 inverse_inertia = J.topRows<3>() * X;  // J_p M^-1 J_p^T
-  const Eigen::SelfAdjointEigenSolver<Mat3> eig(inverse_inertia, Eigen::EigenvaluesOnly);
+  const int n = static_cast<int>(M.rows());
+  SmallCholesky<kMaxJoints> cholesky;
+  if (n != J.cols() || !cholesky.factor(M, n)) return max_mass;
+  double X[3][kMaxJoints];  // row r: M^-1 (row r of J_p)^T
+  for (int r = 0; r < 3; ++r) {
+    for (int i = 0; i < n; ++i) X[r][i] = J(r, i);
+    cholesky.solve_in_place(X[r]);
+  }
+  Mat3 inverse_inertia;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c <= r; ++c) {
+      double s = 0.0;
+      for (int i = 0; i < n; ++i) s += J(r, i) * X[c][i];
+      inverse_inertia(r, c) = s;
+      inverse_inertia(c, r) = s;
+    }
+  }
+  Eigen::SelfAdjointEigenSolver<Mat3> eig;
+  eig.computeDirect(inverse_inertia, Eigen::EigenvaluesOnly);
   const double smallest = eig.eigenvalues()[0];
   if (!(smallest * max_mass > 1.0)) return max_mass;
   return 1.0 / smallest;

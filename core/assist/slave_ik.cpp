@@ -1,6 +1,5 @@
 #include "core/assist/slave_ik.h"
 
-#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -8,6 +7,7 @@
 #include <limits>
 
 #include "core/model/kinematics.h"
+#include "core/model/small_cholesky.h"
 
 namespace suture {
 
@@ -90,14 +90,12 @@ bool damped_least_squares_normal(const Mat6& normal, const Vec6& At_b, const boo
       K(j, j) += l2;
     }
   }
-  const Eigen::LLT<Mat6> llt(K);
-  if (llt.info() != Eigen::Success) return false;
-  // cond(K) <= trace(K) trace(K^-1), as each trace bounds its extreme eigenvalue, and
-  // trace(K^-1) = ||L^-1||_F^2.
-  Mat6 L_inverse = Mat6::Identity();
-  llt.matrixL().solveInPlace(L_inverse);
-  if (!(K.trace() * L_inverse.squaredNorm() <= kSlaveIkMaxNormalCondition)) return false;
-  x = llt.solve(r);
+  SmallCholesky<6> cholesky;
+  if (!cholesky.factor(K, kT)) return false;
+  // cond(K) <= trace(K) trace(K^-1), as each trace bounds its extreme eigenvalue.
+  if (!(K.trace() * cholesky.inverse_trace() <= kSlaveIkMaxNormalCondition)) return false;
+  cholesky.solve_in_place(r);
+  x = r;
   for (int j = 0; j < kT; ++j)
     if (fixed[j]) x[j] = 0.0;
   return true;

@@ -45,8 +45,6 @@ constexpr int kSlaveTaskJoints = 6;
 // Above this bound on the condition number of the normal equations the SVD form solves step 2.
 constexpr double kSlaveIkMaxNormalCondition = 1e10;
 
-using Mat6 = Eigen::Matrix<double, 6, 6>;
-
 struct SlaveIkParams {
   double length_scale = 0.1;              // L, m
   double manipulability_threshold = 1.0;  // w0 of the scaled Jacobian (|det A|)

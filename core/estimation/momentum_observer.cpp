@@ -4,6 +4,7 @@
 
 #include "core/model/dynamics.h"
 #include "core/model/momentum.h"
+#include "core/model/small_cholesky.h"
 
 namespace suture {
 
@@ -46,7 +47,6 @@ const JointVector& observer_update_from_terms(MomentumObserver& obs, const Joint
 // J J^T and J r written out over the (at most kMaxJoints) columns: Eigen's product with a
 // dynamic inner size goes through its general matrix kernel.
 Vec6 damped_wrench(const Jacobian& J, const JointVector& residual, double lambda) {
-  using Mat6 = Eigen::Matrix<double, 6, 6>;
   const int n = static_cast<int>(J.cols());
   const double* Jd = J.data();  // column-major 6 x n
   Mat6 A = Mat6::Zero();
@@ -64,8 +64,11 @@ Vec6 damped_wrench(const Jacobian& J, const JointVector& residual, double lambda
     for (int r = c + 1; r < 6; ++r) A(c, r) = A(r, c);
   }
   if (lambda > 0.0) {
-    const Eigen::LLT<Mat6> llt(A);
-    if (llt.info() == Eigen::Success) return llt.solve(b);
+    SmallCholesky<6> cholesky;
+    if (cholesky.factor(A, 6)) {
+      cholesky.solve_in_place(b);
+      return b;
+    }
   }
   return A.ldlt().solve(b);  // the pivoting handles a singular J J^T (lambda = 0)
 }

@@ -11,10 +11,11 @@
 //    assist_tick; only assist_tick is timed (steady_clock around each call). Several passes.
 //    Allocations are counted over the replay (must be 0).
 // 3. Parts: one more pass times, per tick, the main blocks on scratch copies of their state
-//    with this tick's inputs (the previous tick's command for the reference-dependent ones):
-//    estimation (FK, Jacobian, momentum observer, J^-T of the four arms), master impedance (both
-//    MTMs), slave IK (both PSMs) and the paradigm step (engaged pairs); "other" is the same tick's
-//    assist_tick minus those (FSM, console events, force fusion, adaptation, plans, metrics).
+//    with this tick's inputs (the previous tick's command and reading for the reference-dependent
+//    ones): estimation (FK, Jacobian, momentum observer with the masters' g and M, J^-T of the
+//    four arms), master impedance (both MTMs, on the terms the estimation handed over), slave IK
+//    (both PSMs) and the paradigm step (engaged pairs); "other" is the same tick's assist_tick
+//    minus those (FSM, console events, force fusion, adaptation, plans, metrics).
 //
 // Figures (DIR/tick.json): tick.<paradigm>.median / .p99 and tick.all.median / .p99 in ns against
 // the goal (10 us median, 25 us p99) (wall clock); tick.all.cpu_mean, the thread CPU time per tick
@@ -34,6 +35,7 @@
 #include "core/estimation/momentum_observer.h"
 #include "core/model/dynamics.h"
 #include "core/model/kinematics.h"
+#include "core/model/momentum.h"
 #include "test/bench/bench_report.h"
 #include "test/support/alloc_counter.h"
 #include "test/support/assist_rig.h"
@@ -137,7 +139,10 @@ bool record(ParadigmKind kind, Recording* rec, std::string* error) {
   return true;
 }
 
-// ---- the parts, as read_arm / master_effort / slave_position / the paradigm step do them ----
+// ---- the parts, as read_arm / master_effort / slave_position / the paradigm step do them (a
+// master's estimation includes the g and M its impedance controller then reuses) ----
+
+volatile double g_sink = 0.0;  // keeps the scratch computations observable
 
 // The estimation's own breakdown, summed over the four arms of one tick.
 struct EstimationSplit {
@@ -146,26 +151,49 @@ struct EstimationSplit {
   double wrench = 0.0;      // damped J^-T
 };
 
-void estimate_arm(AssistController& c, int a, const hal_arm_input& in, MomentumObserver& observer, Vec6* wrench,
-                  EstimationSplit* split) {
+void estimate_arm(AssistController& c, int a, const hal_arm_input& in, MomentumObserver& observer,
+                  ImpedanceArmTerms& master_terms, Vec6* wrench, EstimationSplit* split) {
   const RobotModel& model = c.arms->model[a];
   ModelWorkspace& ws = c.arms->workspace[a];
   double t0 = bench::now_ns();
-  JointVector q(model.dof), qd(model.dof), tau(model.dof);
-  for (int i = 0; i < model.dof; ++i) {
+  const int n = model.dof;
+  JointVector q(n), qd(n), tau(n);
+  for (int i = 0; i < n; ++i) {
     q[i] = in.position[i];
     qd[i] = in.velocity[i];
-    tau[i] = in.effort[i] - model.damping[i] * qd[i] - model.friction[i] * std::tanh(qd[i] / 0.01);
   }
   forward_kinematics(model, ws, q);
-  Jacobian J;
-  frame_jacobian(model, ws, c.arms->tip_frame[a], JacobianFrame::kWorld, J);
-  Jacobian Jw(6, model.dof);
-  Jw.topRows<3>() = c.arms->base_in_world[a].R * J.topRows<3>();
-  Jw.bottomRows<3>() = c.arms->base_in_world[a].R * J.bottomRows<3>();
+  const int tip = c.arms->tip_frame[a];
+  const bool master = a < kPairCount;
+  const Pose tip_in_base = frame_pose(model, ws, tip);
+  Jacobian local_jacobian;
+  Jacobian& J = master ? master_terms.jacobian : local_jacobian;
+  frame_jacobian(model, ws, tip, JacobianFrame::kWorld, J);
+  Jacobian Jw(6, n);
+  Vec6 twist = Vec6::Zero();
+  const Mat3& Rb = c.arms->base_in_world[a].R;
+  for (int j = 0; j < n; ++j) {
+    for (int half = 0; half < 6; half += 3) {
+      const double x = J(half, j), y = J(half + 1, j), z = J(half + 2, j);
+      for (int row = 0; row < 3; ++row) {
+        const double value = Rb(row, 0) * x + Rb(row, 1) * y + Rb(row, 2) * z;
+        Jw(half + row, j) = value;
+        twist[half + row] += value * qd[j];
+      }
+    }
+  }
+  g_sink = g_sink + twist[0] + tip_in_base.p[0];
   double t1 = bench::now_ns();
   split->kinematics += t1 - t0;
-  observer_update(observer, model, ws, q, qd, tau, c.dt);
+  for (int i = 0; i < n; ++i) {
+    tau[i] = in.effort[i] - (model.damping[i] * qd[i] + model.friction[i] * std::tanh(qd[i] / 0.01));
+  }
+  JointVector momentum, coriolis_transpose_qd, local_gravity;
+  JointVector& gravity = master ? master_terms.gravity : local_gravity;
+  const bool with_mass = master && !(c.impedance[a].params.apparent_mass > 0.0);
+  observer_terms_from_kinematics(model, ws, qd, momentum, coriolis_transpose_qd, gravity,
+                                 with_mass ? &master_terms.mass : nullptr);
+  observer_update_from_terms(observer, momentum, coriolis_transpose_qd, gravity, tau, c.dt);
   t0 = bench::now_ns();
   split->observer += t0 - t1;
   *wrench = damped_wrench(Jw, observer.residual, c.settings.wrench_damping);
@@ -177,8 +205,6 @@ double thread_cpu_ns() {
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
 }
-
-volatile double g_sink = 0.0;  // keeps the scratch paradigm steps observable
 
 struct PartTimes {
   std::vector<double> estimation, impedance, ik, paradigm, other;
@@ -198,11 +224,14 @@ void time_parts(AssistController& c, const hal_input_frame& in, hal_output_frame
   static ImpedanceController impedance[kPairCount];
   static SlaveIk ik[kPairCount];
   static ParadigmMemory memory[kPairCount];
+  static ImpedanceArmTerms master_terms[kPairCount];
   for (int a = 0; a < kArmCount; ++a) observers[a] = c.observer[a];
   Vec6 wrench;
   EstimationSplit split;
   double t0 = bench::now_ns();
-  for (int a = 0; a < kArmCount; ++a) estimate_arm(c, a, in.arm[a], observers[a], &wrench, &split);
+  for (int a = 0; a < kArmCount; ++a) {
+    estimate_arm(c, a, in.arm[a], observers[a], master_terms[a < kPairCount ? a : 0], &wrench, &split);
+  }
   t->estimation.push_back(bench::now_ns() - t0);
   t->kinematics.push_back(split.kinematics);
   t->observer.push_back(split.observer);
@@ -217,8 +246,7 @@ void time_parts(AssistController& c, const hal_input_frame& in, hal_output_frame
       ImpedanceReference ref;
       if (c.engaged[p]) ref = impedance_reference(c.command[p], &c.stiffness[p]);
       ImpedanceOutput result;
-      impedance_step(impedance[p], c.arms->model[p], c.arms->workspace[p], c.reading[p].q, c.reading[p].qd, ref, c.dt,
-                     result);
+      impedance_step_with_terms(impedance[p], c.arms->model[p], c.master_terms[p], c.reading[p].qd, ref, c.dt, result);
     }
     t->impedance.push_back(bench::now_ns() - t0);
 

@@ -211,6 +211,36 @@ TEST(MasterImpedance, FixtureForceIsAPositionOnlySpringDamperMappedByJTranspose)
   EXPECT_EQ(out.tau[7], 0.0);  // the gripper is not driven
 }
 
+// The passivity bound's M: lambda_max((J_p M^-1 J_p^T)^-1), here by dense inverses and the
+// iterative eigen solver, on random MTM poses (the code under test: a Cholesky of M and the
+// closed-form 3x3 eigenvalues).
+TEST(MasterImpedance, ApparentMassMatchesADenseComputationOnRandomPoses) {
+  Arm m;
+  load_mtm(m);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int capped = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    JointVector q(8);
+    for (int i = 0; i < 8; ++i) q[i] = 0.5 * (m.model.position_min[i] + m.model.position_max[i]) +
+                                        0.45 * (m.model.position_max[i] - m.model.position_min[i]) * u(rng);
+    JointMatrix M;
+    mass_matrix(m.model, m.ws, q, M);
+    forward_kinematics(m.model, m.ws, q);
+    Jacobian J;
+    frame_jacobian(m.model, m.ws, m.tip, JacobianFrame::kWorld, J);
+    const Eigen::MatrixXd Jp = Eigen::MatrixXd(J).topRows(3);
+    const Eigen::Matrix3d Lambda = (Jp * Eigen::MatrixXd(M).inverse() * Jp.transpose()).inverse();
+    const double expected = std::min(50.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Lambda).eigenvalues().maxCoeff());
+    const double mass = translational_apparent_mass(M, J, 50.0);
+    EXPECT_NEAR(mass, expected, 1e-9 * expected) << trial;
+    capped += mass == 50.0;
+  }
+  EXPECT_LT(capped, 200);
+  // A singular M (a massless chain) gives the ceiling.
+  EXPECT_EQ(translational_apparent_mass(JointMatrix::Zero(8, 8), Jacobian::Zero(6, 8), 50.0), 50.0);
+}
+
 TEST(MasterImpedance, OrientationErrorAloneGivesNoTorque) {
   Arm m;
   load_mtm(m);
