@@ -843,7 +843,7 @@ TEST(SlaveIk, NormalEquationsEqualTheSvdFormAndADenseSolution) {
   std::uniform_int_distribution<int> pick(0, 5);
   const double rcm = 0.4318 - 0.4162;  // q2 with the shaft end at the RCM
   int solved = 0, damped = 0, near_singular = 0;
-  double worst = 0.0;
+  double worst = 0.0, largest_bound = 0.0;
   for (int trial = 0; trial < 400; ++trial) {
     JointVector q(7);
     q << 1.5 * u(rng), 0.9 * u(rng), 0.13 + 0.1 * u(rng), 4.0 * u(rng), 1.35 * u(rng), 1.35 * u(rng), 0.3;
@@ -870,13 +870,23 @@ TEST(SlaveIk, NormalEquationsEqualTheSvdFormAndADenseSolution) {
         }
       }
       worst = std::fmax(worst, (x - svd).norm() / scale);
+      Mat6 K = A.transpose() * A + lambda * lambda * Mat6::Identity();
+      for (int j = 0; j < 6; ++j) {
+        if (!fixed[j]) continue;
+        K.row(j).setZero();
+        K.col(j).setZero();
+        K(j, j) = 1.0;
+      }
+      largest_bound = std::fmax(largest_bound, K.trace() * K.inverse().trace());
       ++solved;
       if (lambda > 0.0) ++damped;
       if (w < 0.1) ++near_singular;
     }
   }
-  std::printf("[ figures ] normal equations vs SVD form: %d solves (%d damped, %d with w < 0.1), worst %.1e\n", solved,
-              damped, near_singular, worst);
+  std::printf("[ figures ] normal equations vs SVD form: %d solves (%d damped, %d with w < 0.1), worst %.1e, "
+              "largest trace(K) trace(K^-1) %.1e\n",
+              solved, damped, near_singular, worst, largest_bound);
+  EXPECT_LT(largest_bound, kSlaveIkMaxNormalCondition);
   EXPECT_GT(near_singular, 40);
   EXPECT_GT(solved - damped, 100);  // undamped (w >= w0) solves were exercised too
 }
