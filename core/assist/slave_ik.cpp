@@ -155,6 +155,7 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
   out.refused_below_depth = false;
   out.rcm_limited = false;
   out.velocity_scale = 1.0;
+  out.used_svd = false;
   out.achieved_twist.setZero();
   out.finite = twist_base.allFinite() && q_measured.allFinite() && std::isfinite(jaw_rate) && dt > 0.0 &&
                std::isfinite(dt);
@@ -204,7 +205,6 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
 
   const Mat6 normal = A.transpose() * A;
   bool fixed[kT] = {false, false, false, false, false, false};
-  out.used_svd = false;
   Vec6 qd = dls_solve(p, A, normal, b, fixed, out.damping, &out.used_svd);
 
   // Velocity limits: one factor for the whole motion.
