@@ -53,11 +53,12 @@ def path_abscissa(angles, phase, tip):
     theta_i = base / 2 + before - math.pi / 2
     beta = base + before + after
     alpha = math.atan2(tip[2], tip[0])
+
+    def wrapped(angle):  # to (-pi, pi]: the tip is never more than half a turn from the path
+        return math.atan2(math.sin(angle), math.cos(angle))
     if phase == 0:
-        return (theta_i - alpha) / beta
-    sweep = math.pi - after
-    start = theta_i - beta
-    return ((start - alpha) % (2 * math.pi)) / sweep
+        return wrapped(theta_i - alpha) / beta
+    return wrapped(theta_i - beta - alpha) / (math.pi - after)
 
 
 def read_log(path, types_dir):
