@@ -172,7 +172,7 @@ double wall_seconds() {
 // The subject's paradigm order: a seeded shuffle (Fisher-Yates) of the chosen paradigms.
 std::vector<ParadigmKind> paradigm_order(const sim::SubjectParams& subject, const std::vector<ParadigmKind>& paradigms) {
   std::vector<ParadigmKind> order = paradigms;
-  sim::StudyRandom r(subject.seed ^ 0xA5A5A5A5ull);
+  sim::Random r(subject.seed ^ 0xA5A5A5A5ull);
   for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[static_cast<size_t>(r.next() % i)]);
   return order;
 }

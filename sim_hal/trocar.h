@@ -12,6 +12,7 @@
 #pragma once
 
 #include "core/model/model.h"
+#include "sim_hal/random.h"
 
 #include <cstdint>
 
@@ -26,21 +27,6 @@ struct TrocarParams {
 struct TrocarReading {
   double force[2] = {0.0, 0.0};  // N, shaft-frame x and y, quantized
   bool valid = false;
-};
-
-// xoshiro256** seeded through splitmix64: small, fast, and the same numbers on every platform
-// (std::normal_distribution is not specified bit for bit, so the Gaussian is our own).
-class Random {
- public:
-  void seed(uint64_t seed);
-  uint64_t next();
-  double uniform01();            // in (0, 1)
-  double gaussian();             // standard normal (Box-Muller, one of each pair cached)
-
- private:
-  uint64_t s_[4] = {1, 2, 3, 4};
-  bool have_spare_ = false;
-  double spare_ = 0.0;
 };
 
 double quantize(double value, double resolution);

@@ -21,7 +21,7 @@ namespace {
 constexpr int kPSM1 = static_cast<int>(ArmId::kPSM1);
 constexpr int kPSM2 = static_cast<int>(ArmId::kPSM2);
 using sim::Hand;
-using sim::StudyRandom;
+using sim::Random;
 
 // The out-of-tangent force the tissue puts on the needle (its tip frame's y and z components).
 double true_out_of_tangent(const sim::NeedleState& s) {
@@ -166,7 +166,7 @@ void place(Session& s, int psm, JointVector q, double jaw) {
   s.sim->set_arm_state(psm, q, JointVector::Zero(q.size()));
 }
 
-Vec3 planar_error(StudyRandom& r, double sd, const Vec3& normal) {
+Vec3 planar_error(Random& r, double sd, const Vec3& normal) {
   Vec3 v(r.normal(0.0, sd), r.normal(0.0, sd), r.normal(0.0, sd));
   return v - normal * normal.dot(v);
 }
@@ -216,7 +216,7 @@ bool select_by_touch(const StudySetup& setup, const sim::SubjectParams& subject,
   s.run_for(0.05);
   surgeon.take_handles();
   s.run_for(0.3);
-  StudyRandom& r = surgeon.random();
+  Random& r = surgeon.random();
   const Vec3 normal(0.0, 0.0, 1.0);
   Vec3 aim[2] = {marks[0] + planar_error(r, subject.touch_error_m, normal),
                  marks[1] + planar_error(r, subject.touch_error_m, normal)};
@@ -387,7 +387,7 @@ bool run_phase(Session& s, const StudySetup& setup, ParadigmKind paradigm, const
   sim::VirtualSurgeon& surgeon = *s.surgeon;
   const sim::SubjectParams& subject = surgeon.subject();
   const sim::World& world = *s.sim->world();
-  StudyRandom& r = surgeon.random();
+  Random& r = surgeon.random();
   const PairCommand& cmd = s.assist.command[phase.pair];
   const double start = s.now_s();
   const bool extraction = phase.pair == 1;
@@ -505,7 +505,7 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
     *error = "the selected stitch does not make a plan";
     return false;
   }
-  StudyRandom placement(trial_seed * 7 + 3);
+  Random placement(trial_seed * 7 + 3);
   const Pose start_tip = plan.frame * plan.path.tip_pose(0.0);
   Pose misplaced;
   misplaced.R = rotation_exp(Vec3(placement.normal(0, subject.start_angle_error_rad),
@@ -575,7 +575,10 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
   }
   surgeon.firm(Hand::kRight);
   result->exited = w.needle().exited;
-  if (!w.needle().exited) {
+  if (!w.needle().entered && !w.needle().exited) {
+    // The tip pressed the surface in but not to its puncture force, and slid on.
+    result->failure = "the needle never went into the tissue";
+  } else if (!w.needle().exited) {
     result->failure = "the needle did not come out of the tissue";
   } else {
     // Hand-over: telemanipulated, PSM2 takes the needle where the surgeon sees it.
@@ -661,7 +664,7 @@ bool run_trial(const StudySetup& setup, const sim::SubjectParams& subject, Parad
   result->order = order;
   result->paradigm = paradigm;
   const uint64_t trial_seed = subject.seed + static_cast<uint64_t>(trial) * 1000003ull;
-  StudyRandom failures(trial_seed);
+  Random failures(trial_seed);
   result->needle_displaced = failures.chance(subject.needle_displaced_probability);
   result->needle_displacement_rad = result->needle_displaced ? subject.needle_displacement_rad : 0.0;
   result->bad_selection = failures.chance(subject.bad_selection_probability);

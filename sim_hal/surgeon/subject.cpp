@@ -1,5 +1,7 @@
 #include "sim_hal/surgeon/subject.h"
 
+#include "sim_hal/random.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -7,53 +9,16 @@ namespace suture::sim {
 
 namespace {
 
-uint64_t splitmix64(uint64_t* x) {
-  uint64_t z = (*x += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
-uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-
-double clamped_normal(StudyRandom& r, double mean, double sd, double lo, double hi) {
+double clamped_normal(Random& r, double mean, double sd, double lo, double hi) {
   return std::clamp(r.normal(mean, sd), lo, hi);
 }
 
 }  // namespace
 
-StudyRandom::StudyRandom(uint64_t seed) {
-  uint64_t x = seed;
-  for (uint64_t& s : s_) s = splitmix64(&x);
-}
-
-uint64_t StudyRandom::next() {
-  const uint64_t result = rotl(s_[1] * 5, 7) * 9;
-  const uint64_t t = s_[1] << 17;
-  s_[2] ^= s_[0];
-  s_[3] ^= s_[1];
-  s_[1] ^= s_[2];
-  s_[0] ^= s_[3];
-  s_[2] ^= t;
-  s_[3] = rotl(s_[3], 45);
-  return result;
-}
-
-double StudyRandom::uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-
-double StudyRandom::uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
-
-double StudyRandom::normal(double mean, double sd) {
-  double u1 = uniform();
-  while (u1 <= 0.0) u1 = uniform();
-  const double u2 = uniform();
-  return mean + sd * std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
-}
-
 SubjectParams sample_subject(uint64_t study_seed, int index) {
   // One stream per subject, independent of how many subjects the study has.
   uint64_t mix = study_seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(index) + 1;
-  StudyRandom r(splitmix64(&mix));
+  Random r(splitmix64(&mix));
   SubjectParams p;
   p.index = index;
   p.seed = r.next();

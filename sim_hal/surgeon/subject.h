@@ -48,20 +48,4 @@ struct SubjectParams {
 // Subject `index` of a study seeded with `study_seed`: the same pair gives the same subject.
 SubjectParams sample_subject(uint64_t study_seed, int index);
 
-// A small, fast, seedable generator (SplitMix64 / xoshiro256**) for the study: the same stream
-// on every platform, unlike std::normal_distribution.
-class StudyRandom {
- public:
-  explicit StudyRandom(uint64_t seed = 1);
-  uint64_t next();
-  double uniform();                       // [0, 1)
-  double uniform(double lo, double hi);
-  double normal(double mean, double sd);  // Box-Muller
-  bool chance(double probability) { return uniform() < probability; }
-  double sign() { return uniform() < 0.5 ? -1.0 : 1.0; }
-
- private:
-  uint64_t s_[4];
-};
-
 }  // namespace suture::sim

@@ -21,7 +21,7 @@ int64_t ns(double seconds) { return static_cast<int64_t>(std::llround(seconds * 
 constexpr int arm_of_psm(int psm) { return psm == 0 ? HAL_ARM_PSM1 : HAL_ARM_PSM2; }
 constexpr int arm_of_hand(Hand hand) { return hand == Hand::kRight ? HAL_ARM_MTMR : HAL_ARM_MTML; }
 
-Vec3 random_unit(StudyRandom& r) {
+Vec3 random_unit(Random& r) {
   Vec3 v(r.normal(0, 1), r.normal(0, 1), r.normal(0, 1));
   return v.norm() > 1e-9 ? Vec3(v.normalized()) : Vec3(Vec3::UnitX());
 }

@@ -17,6 +17,7 @@
 #include <cstdint>
 
 #include "core/model/model.h"
+#include "sim_hal/random.h"
 #include "sim_hal/sim_backend.h"
 #include "sim_hal/surgeon/subject.h"
 
@@ -33,7 +34,7 @@ class VirtualSurgeon {
   VirtualSurgeon(SimBackend* sim, const SubjectParams& subject, const SurgeonMapping& mapping, uint64_t trial_seed);
 
   const SubjectParams& subject() const { return subject_; }
-  StudyRandom& random() { return random_; }
+  Random& random() { return random_; }
   int64_t now() const { return sim_->now_ns(); }
 
   // Both hands take their handles where they are (subject's impedance), grippers open.
@@ -84,7 +85,7 @@ class VirtualSurgeon {
   SimBackend* sim_;
   SubjectParams subject_;
   SurgeonMapping mapping_;
-  StudyRandom random_;
+  Random random_;
   Servo servo_;
   Pose hand_target_[kHandCount];
   Vec3 push_[kHandCount] = {Vec3::Zero(), Vec3::Zero()};

@@ -24,28 +24,13 @@
 #include "core/assist/assist_config.h"
 #include "sim_hal/sim_backend.h"
 #include "sim_hal/surgeon/subject.h"
+#include "test/support/run_command.h"
 
 using namespace suture;
+using test_support::Invocation;
+using test_support::run_suture;
 
 namespace {
-
-struct Invocation {
-  int exit_code;
-  std::string output;
-};
-
-Invocation run(const std::string& arguments) {
-  const std::string command = std::string(SUTURE_BINARY) + " " + arguments + " 2>&1";
-  Invocation r{-1, ""};
-  std::FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buffer;
-  size_t n;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) r.output.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 std::string temp_dir(const char* tag) {
   char path[] = "/tmp/suture-study-XXXXXX";
@@ -92,7 +77,7 @@ TEST(StudyCommand, RefusesBadInputsBeforeAnythingRuns) {
       {"--lcm-url udpm://239.255.76.67:7667", 2, "--lcm-url needs --realtime"},
   };
   for (const Case& c : cases) {
-    const Invocation r = run("study --config " + kStudyConfig + " --out " + out + " " + c.arguments);
+    const Invocation r = run_suture("study --config " + kStudyConfig + " --out " + out + " " + c.arguments);
     EXPECT_EQ(r.exit_code, c.exit_code) << c.arguments << "\n" << r.output;
     EXPECT_NE(r.output.find(c.message), std::string::npos) << c.arguments << "\n" << r.output;
     EXPECT_EQ(r.output.find("subject "), std::string::npos) << "a trial ran: " << c.arguments;
@@ -124,24 +109,6 @@ TEST(StudySubjects, AreReproducibleFromTheSeedAndInsideTheirStatedRanges) {
   }
   // N(0.25, 0.05) clamped to [0.15, 0.40]: the mean stays within 3 standard errors of 0.25.
   EXPECT_NEAR(mean_reaction, 0.25, 3.0 * 0.05 / std::sqrt(n));
-}
-
-TEST(StudyRandom, NormalDrawsHaveTheirMomentsAndUniformStaysInRange) {
-  sim::StudyRandom r(42);
-  const int n = 20000;
-  double sum = 0.0, sq = 0.0;
-  for (int i = 0; i < n; ++i) {
-    const double x = r.normal(2.0, 0.5);
-    sum += x;
-    sq += x * x;
-    const double u = r.uniform();
-    ASSERT_GE(u, 0.0);
-    ASSERT_LT(u, 1.0);
-  }
-  const double mean = sum / n;
-  const double sd = std::sqrt(sq / n - mean * mean);
-  EXPECT_NEAR(mean, 2.0, 4.0 * 0.5 / std::sqrt(n));
-  EXPECT_NEAR(sd, 0.5, 0.02);
 }
 
 namespace {
@@ -250,7 +217,7 @@ std::vector<std::map<std::string, std::string>> read_csv(const std::string& path
 TEST(StudyCommand, WritesResultsThatAgreeWithTheTrialsAndTheLog) {
   const std::string out = temp_dir("run");
   const Invocation r =
-      run("study --config " + kStudyConfig + " --subjects 2 --seed 5 --paradigms supervised,shared_mapping --out " + out);
+      run_suture("study --config " + kStudyConfig + " --subjects 2 --seed 5 --paradigms supervised,shared_mapping --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("x real time"), std::string::npos);
   const std::vector<std::map<std::string, std::string>> rows = read_csv(out + "/trials.csv");
@@ -342,8 +309,8 @@ int log_events(const std::string& path, bool* monotonic) {
 TEST(StudyCommand, ThreadsChangeNothingButTheWallTime) {
   const std::string one = temp_dir("jobs1"), two = temp_dir("jobs2");
   const std::string common = "study --config " + kStudyConfig + " --quiet --subjects 2 --paradigms supervised,shared_vf";
-  const Invocation a = run(common + " --jobs 1 --out " + one);
-  const Invocation b = run(common + " --jobs 2 --out " + two);
+  const Invocation a = run_suture(common + " --jobs 1 --out " + one);
+  const Invocation b = run_suture(common + " --jobs 2 --out " + two);
   ASSERT_EQ(a.exit_code, 0) << a.output;
   ASSERT_EQ(b.exit_code, 0) << b.output;
   EXPECT_EQ(file_text(one + "/trials.csv"), file_text(two + "/trials.csv"));
