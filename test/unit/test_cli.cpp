@@ -13,35 +13,20 @@
 #include "core/model/kinematics.h"
 #include "core/model/urdf_loader.h"
 #include "test/support/random_chain.h"
+#include "test/support/run_command.h"
 
 using namespace suture;
+using test_support::Invocation;
+using test_support::run_suture;
 
 namespace {
-
-struct Invocation {
-  int exit_code;
-  std::string output;  // stdout and stderr
-};
-
-Invocation run(const std::string& arguments) {
-  const std::string command = std::string(SUTURE_BINARY) + " " + arguments + " 2>&1";
-  Invocation r{-1, ""};
-  std::FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buffer;
-  size_t n;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) r.output.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 const std::string kPsm = SUTURE_SOURCE_DIR "/config/urdf/psm_lnd.urdf";
 
 }  // namespace
 
 TEST(Cli, ModelFkJsonEqualsTheLibrary) {
-  const Invocation r = run("model fk --urdf " + kPsm + " --frame tool_tip --q 0.1,-0.2,0.12,0.3,0.2,-0.1,0.4 --json");
+  const Invocation r = run_suture("model fk --urdf " + kPsm + " --frame tool_tip --q 0.1,-0.2,0.12,0.3,0.2,-0.1,0.4 --json");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const nlohmann::json j = nlohmann::json::parse(r.output);
   RobotModel model;
@@ -58,7 +43,7 @@ TEST(Cli, ModelFkJsonEqualsTheLibrary) {
 }
 
 TEST(Cli, ModelRneaJsonEqualsTheLibrary) {
-  const Invocation r = run("model rnea --urdf " + kPsm + " --q 0.1,0.2,0.1,0,0,0,0 --qd 1,0,0,0,0,0,0 --qdd 0,1,0,0,0,0,0 --json");
+  const Invocation r = run_suture("model rnea --urdf " + kPsm + " --q 0.1,0.2,0.1,0,0,0,0 --qd 1,0,0,0,0,0,0 --qdd 0,1,0,0,0,0,0 --json");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const nlohmann::json j = nlohmann::json::parse(r.output);
   RobotModel model;
@@ -72,44 +57,44 @@ TEST(Cli, ModelRneaJsonEqualsTheLibrary) {
 }
 
 TEST(Cli, BadInputsGiveOneClearLineAndANonZeroExit) {
-  Invocation r = run("model info --urdf /nonexistent/arm.urdf");
+  Invocation r = run_suture("model info --urdf /nonexistent/arm.urdf");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("/nonexistent/arm.urdf: cannot open URDF"), std::string::npos) << r.output;
 
   const std::string broken = test_support::write_temp_file("broken.urdf", "<robot name=\"r\"><link name=\"a\">");
-  r = run("model info --urdf " + broken);
+  r = run_suture("model info --urdf " + broken);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find(broken + ": malformed URDF"), std::string::npos) << r.output;
 
-  r = run("model fk --urdf " + kPsm + " --q 0.1,0.2");
+  r = run_suture("model fk --urdf " + kPsm + " --q 0.1,0.2");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("--q has 2 values; the model has 7 joints"), std::string::npos) << r.output;
 
-  r = run("model fk --urdf " + kPsm + " --q 0,0,abc,0,0,0,0");
+  r = run_suture("model fk --urdf " + kPsm + " --q 0,0,abc,0,0,0,0");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("--q: element 3"), std::string::npos) << r.output;
 
-  r = run("model fk --urdf " + kPsm + " --frame elbow");
+  r = run_suture("model fk --urdf " + kPsm + " --frame elbow");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("no frame named 'elbow'"), std::string::npos) << r.output;
 
-  r = run("model teleport --urdf " + kPsm);
+  r = run_suture("model teleport --urdf " + kPsm);
   EXPECT_EQ(r.exit_code, 2);
 
-  r = run("flyaway");
+  r = run_suture("flyaway");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.output.find("unknown command 'flyaway'"), std::string::npos) << r.output;
 }
 
 TEST(Cli, DemoRefusesABadConfigurationBeforeRunning) {
   const std::string bad = test_support::write_temp_file("bad.json", "{\"loop\": {\"rate_hz\": 20}}");
-  const Invocation r = run("demo --config " + bad);
+  const Invocation r = run_suture("demo --config " + bad);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find(bad + ": /loop/rate_hz: 20 is out of range"), std::string::npos) << r.output;
 }
 
 TEST(Cli, FsmTablePrintsEveryRow) {
-  const Invocation r = run("fsm --table");
+  const Invocation r = run_suture("fsm --table");
   ASSERT_EQ(r.exit_code, 0);
   EXPECT_NE(r.output.find("| 0 | teleop_idle | gripper_R |"), std::string::npos);
   EXPECT_NE(r.output.find("| fault | reset | no active fault | teleop_idle | leave safe state |"), std::string::npos);

@@ -11,24 +11,13 @@
 #include <fstream>
 #include <string>
 
+#include "test/support/run_command.h"
+
+using suture::test_support::Invocation;
+
 namespace {
 
-struct Invocation {
-  int exit_code;
-  std::string output;
-};
-
-Invocation shell(const std::string& command) {
-  Invocation r{-1, ""};
-  std::FILE* pipe = popen((command + " 2>&1").c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buffer;
-  size_t n;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) r.output.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+Invocation shell(const std::string& command) { return suture::test_support::run_command(command); }
 
 bool is_png(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
