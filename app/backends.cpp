@@ -1,5 +1,6 @@
 #include "app/backends.h"
 
+#include "hal/socketcan/socketcan_backend.h"
 #include "sim_hal/sim_backend.h"
 
 namespace suture::app {
@@ -12,7 +13,7 @@ struct BackendEntry {
 
 const BackendEntry kBackends[] = {
     {HalBackend::kSim, &sim_hal_methods},
-    {HalBackend::kSocketCan, nullptr},
+    {HalBackend::kSocketCan, &socketcan_hal_methods},
     {HalBackend::kFpga, nullptr},
 };
 
@@ -43,6 +44,14 @@ bool open_backend(const Config& config, OpenedBackend* out, std::string* error) 
         return false;
       }
       out->typed = sim::sim_backend(backend);
+    } else if (entry.id == HalBackend::kSocketCan) {
+      static can::CanBackendConfig can_config;
+      if (!can::can_backend_config_from(config, &can_config, error)) return false;
+      if (entry.methods->open(&can_config, &backend, &hal_err) != 0) {
+        *error = hal_err.message;
+        return false;
+      }
+      out->typed = can::can_backend(backend);
     }
     out->handle = hal_handle{entry.methods, backend};
     return true;

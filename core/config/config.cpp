@@ -25,6 +25,7 @@ constexpr double kIntMax = static_cast<double>(std::numeric_limits<int>::max());
 
 const char* const kArmNames[kArmCount] = {"MTMR", "MTML", "PSM1", "PSM2"};
 const char* const kHalBackendNames[] = {"sim", "socketcan", "fpga", nullptr};
+const char* const kCanSlaveModeNames[] = {"position", "velocity", nullptr};
 const char* const kParadigmNames[] = {"telemanipulation", "supervised", "shared_vf", "shared_mapping", nullptr};
 
 // ---------------------------------------------------------------------------------------------
@@ -129,9 +130,56 @@ ConfigKey required_if(ConfigKey k, const char* condition) {
                 -7, 7, "rad",                                                                     \
                 "Base orientation in the world, URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll).")
 
+#define CAN_ARM_ROWS(I, NAME, IFACE, NODE, COUNTS, VELOCITY, KT)                                          \
+  string_key("/hal/socketcan/arms/" NAME "/interface", BIND(char[kCanInterfaceLength], hal.socketcan.arms[I].interface), \
+             IFACE, "CAN interface (bus) of the arm's drives."),                                          \
+      int_key("/hal/socketcan/arms/" NAME "/first_node", BIND(int, hal.socketcan.arms[I].first_node), NODE, 1, 127, \
+              "", "CANopen node id of axis 0; axis i is first_node + i."),                                \
+      array_key("/hal/socketcan/arms/" NAME "/counts_per_unit", BIND(double[8], hal.socketcan.arms[I].counts_per_unit), \
+                COUNTS, 1, 1e9, "1/rad, 1/m", "Encoder counts per rad (revolute) or m (prismatic), per axis."), \
+      array_key("/hal/socketcan/arms/" NAME "/velocity_lsb", BIND(double[8], hal.socketcan.arms[I].velocity_lsb), \
+                VELOCITY, 1e-9, 1, "rad/s, m/s", "Velocity per bit of the feedback's 16-bit velocity, per axis."), \
+      array_key("/hal/socketcan/arms/" NAME "/torque_per_amp", BIND(double[8], hal.socketcan.arms[I].torque_per_amp), \
+                KT, 1e-6, 1000, "N m/A, N/A", "Joint effort per motor ampere (torque constant through the coupling)."), \
+      number_key("/hal/socketcan/arms/" NAME "/current_lsb_A", BIND(double, hal.socketcan.arms[I].current_lsb_A), \
+                 "0.0001", 1e-7, 1, "A", "Current per bit of the 16-bit current (feedback and torque target).")
+#define kCanMtmCounts "[1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6]"
+#define kCanPsmCounts "[1e6, 1e6, 1e7, 1e6, 1e6, 1e6, 1e6, 1e6]"
+#define kCanMtmVelocity "[5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 1e-3]"
+#define kCanPsmVelocity "[5e-4, 5e-4, 2e-5, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4]"
+
 const ConfigKey kKeys[] = {
     enum_key("/hal/backend", BIND(HalBackend, hal.backend), kHalBackendNames, "\"sim\"",
              "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
+
+    int_key("/hal/socketcan/bitrate_bps", BIND(int, hal.socketcan.bitrate_bps), "1000000", 10000, 1000000, "bit/s",
+            "Bit rate of every CAN bus (classic CAN); the bus-load check plans against it."),
+    enum_key("/hal/socketcan/slave_mode", BIND(CanSlaveMode, hal.socketcan.slave_mode), kCanSlaveModeNames,
+             "\"position\"", "PSM drives' mode: cyclic synchronous position or velocity (masters: torque)."),
+    int_key("/hal/socketcan/heartbeat_period_ms", BIND(int, hal.socketcan.heartbeat_period_ms), "100", 10, 10000,
+            "ms", "Heartbeat producer time written to every node (object 0x1017) at start-up."),
+    int_key("/hal/socketcan/heartbeat_timeout_ms", BIND(int, hal.socketcan.heartbeat_timeout_ms), "350", 20, 60000,
+            "ms", "A node whose heartbeat is older than this is a fault (heartbeat consumer)."),
+    int_key("/hal/socketcan/pdo_timeout_periods", BIND(int, hal.socketcan.pdo_timeout_periods), "3", 1, 100,
+            "periods", "Consecutive periods without an axis' feedback PDO that make a fault (fewer: stale)."),
+    number_key("/hal/socketcan/read_deadline_fraction", BIND(double, hal.socketcan.read_deadline_fraction), "0.5",
+               0.05, 0.9, "", "How long read() waits for the feedback PDOs after SYNC, as a fraction of the period."),
+    int_key("/hal/socketcan/startup_timeout_ms", BIND(int, hal.socketcan.startup_timeout_ms), "2000", 10, 60000,
+            "ms", "Start-up: how long to wait for boot-up, SDO answers and drive state changes."),
+    CAN_ARM_ROWS(0, "MTMR", "\"vcan0\"", "1", kCanMtmCounts, kCanMtmVelocity, "[1, 1.6, 1, 0.16, 0.05, 0.05, 0.012, 0.012]"),
+    CAN_ARM_ROWS(1, "MTML", "\"vcan1\"", "11", kCanMtmCounts, kCanMtmVelocity, "[1, 1.6, 1, 0.16, 0.05, 0.05, 0.012, 0.012]"),
+    CAN_ARM_ROWS(2, "PSM1", "\"vcan0\"", "21", kCanPsmCounts, kCanPsmVelocity, "[1.8, 1.8, 5, 0.16, 0.16, 0.16, 0.16, 0.16]"),
+    CAN_ARM_ROWS(3, "PSM2", "\"vcan1\"", "31", kCanPsmCounts, kCanPsmVelocity, "[1.8, 1.8, 5, 0.16, 0.16, 0.16, 0.16, 0.16]"),
+    string_key("/hal/socketcan/io/interface", BIND(char[kCanInterfaceLength], hal.socketcan.io_interface),
+               "\"vcan0\"", "CAN interface of the console IO node (pedals, head sensor)."),
+    int_key("/hal/socketcan/io/node", BIND(int, hal.socketcan.io_node), "41", 1, 127, "",
+            "CANopen node id of the console IO node."),
+    int_key("/hal/socketcan/trocar/PSM1/node", BIND(int, hal.socketcan.trocar_node[0]), "42", 1, 127, "",
+            "Node id of PSM1's trocar force sensor (on PSM1's bus)."),
+    int_key("/hal/socketcan/trocar/PSM2/node", BIND(int, hal.socketcan.trocar_node[1]), "43", 1, 127, "",
+            "Node id of PSM2's trocar force sensor (on PSM2's bus)."),
+    number_key("/hal/socketcan/trocar/force_lsb_N", BIND(double, hal.socketcan.trocar_force_lsb_N), "0.001", 1e-6, 1,
+               "N", "Force per bit of the trocar sensors' 16-bit readings."),
 
     number_key("/loop/rate_hz", BIND(double, loop.rate_hz), "1000", 50, 5000, "Hz",
                "Control loop rate."),
@@ -207,6 +255,11 @@ const ConfigKey kKeys[] = {
 constexpr int kKeyCount = static_cast<int>(sizeof(kKeys) / sizeof(kKeys[0]));
 
 #undef ARM_ROWS
+#undef CAN_ARM_ROWS
+#undef kCanMtmCounts
+#undef kCanPsmCounts
+#undef kCanMtmVelocity
+#undef kCanPsmVelocity
 #undef BIND
 
 // ---------------------------------------------------------------------------------------------

@@ -1,0 +1,128 @@
+#include "hal/socketcan/can_port.h"
+
+#include <linux/can/error.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <poll.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+
+namespace suture::can {
+namespace {
+constexpr int kBatch = 64;
+}
+
+int open_raw_socket(const char* interface, std::string* error) {
+  const int fd = socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW);
+  if (fd < 0) {
+    *error = std::string(interface) + ": socket(PF_CAN): " + strerror(errno) +
+             (errno == EAFNOSUPPORT ? " (this kernel has no CAN; docs/can.md says how to run under QEMU)" : "");
+    return -1;
+  }
+  const can_err_mask_t errors = CAN_ERR_BUSOFF | CAN_ERR_CRTL | CAN_ERR_RESTARTED;
+  setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &errors, sizeof errors);
+  ifreq ifr;
+  std::memset(&ifr, 0, sizeof ifr);
+  std::strncpy(ifr.ifr_name, interface, IFNAMSIZ - 1);
+  if (ioctl(fd, SIOCGIFINDEX, &ifr) < 0) {
+    *error = std::string(interface) + ": no such CAN interface (" + strerror(errno) + ")";
+    close(fd);
+    return -1;
+  }
+  sockaddr_can addr;
+  std::memset(&addr, 0, sizeof addr);
+  addr.can_family = AF_CAN;
+  addr.can_ifindex = ifr.ifr_ifindex;
+  if (bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) < 0) {
+    *error = std::string(interface) + ": bind: " + strerror(errno);
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+int send_frames(int fd, const can_frame* frames, int count) {
+  int sent = 0;
+  while (sent < count) {
+    mmsghdr msgs[kBatch];
+    iovec iov[kBatch];
+    const int n = count - sent < kBatch ? count - sent : kBatch;
+    for (int i = 0; i < n; ++i) {
+      iov[i].iov_base = const_cast<can_frame*>(&frames[sent + i]);
+      iov[i].iov_len = sizeof(can_frame);
+      std::memset(&msgs[i], 0, sizeof msgs[i]);
+      msgs[i].msg_hdr.msg_iov = &iov[i];
+      msgs[i].msg_hdr.msg_iovlen = 1;
+    }
+    const int r = sendmmsg(fd, msgs, static_cast<unsigned>(n), MSG_DONTWAIT);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      if (errno == EAGAIN || errno == ENOBUFS) return sent;
+      return sent > 0 ? sent : -1;
+    }
+    sent += r;
+    if (r < n) return sent;
+  }
+  return sent;
+}
+
+int receive_frames(int fd, can_frame* frames, int capacity, int* malformed) {
+  int received = 0;
+  while (received < capacity) {
+    mmsghdr msgs[kBatch];
+    iovec iov[kBatch];
+    const int n = capacity - received < kBatch ? capacity - received : kBatch;
+    for (int i = 0; i < n; ++i) {
+      iov[i].iov_base = &frames[received + i];
+      iov[i].iov_len = sizeof(can_frame);
+      std::memset(&msgs[i], 0, sizeof msgs[i]);
+      msgs[i].msg_hdr.msg_iov = &iov[i];
+      msgs[i].msg_hdr.msg_iovlen = 1;
+    }
+    const int r = recvmmsg(fd, msgs, static_cast<unsigned>(n), MSG_DONTWAIT, nullptr);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      if (errno == EAGAIN) return received;
+      return received > 0 ? received : -1;
+    }
+    // Keep only whole frames, compacting over the short ones.
+    int kept = 0;
+    for (int i = 0; i < r; ++i) {
+      if (msgs[i].msg_len != sizeof(can_frame) || (msgs[i].msg_hdr.msg_flags & MSG_TRUNC)) {
+        if (malformed) ++*malformed;
+        continue;
+      }
+      if (kept != i) frames[received + kept] = frames[received + i];
+      ++kept;
+    }
+    received += kept;
+    if (r < n) return received;
+  }
+  return received;
+}
+
+int wait_readable(const int* fds, int count, int64_t timeout_ns) {
+  pollfd p[8];
+  const int n = count < 8 ? count : 8;
+  for (int i = 0; i < n; ++i) {
+    p[i].fd = fds[i];
+    p[i].events = POLLIN;
+    p[i].revents = 0;
+  }
+  timespec ts;
+  if (timeout_ns < 0) timeout_ns = 0;
+  ts.tv_sec = static_cast<time_t>(timeout_ns / 1000000000);
+  ts.tv_nsec = static_cast<long>(timeout_ns % 1000000000);
+  for (;;) {
+    const int r = ppoll(p, static_cast<nfds_t>(n), &ts, nullptr);
+    if (r < 0 && errno == EINTR) continue;
+    return r;
+  }
+}
+
+}  // namespace suture::can

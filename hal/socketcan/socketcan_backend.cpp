@@ -1,0 +1,1001 @@
+#include "hal/socketcan/socketcan_backend.h"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+
+#include "core/model/urdf_loader.h"
+#include "hal/socketcan/can_port.h"
+#include "hal/socketcan/can_scaling.h"
+
+namespace suture::can {
+namespace {
+
+const char* const kArmNames[HAL_ARM_COUNT] = {"MTMR", "MTML", "PSM1", "PSM2"};
+constexpr int kRxCapacity = 256;
+constexpr int kTxCapacity = 128;
+
+bool is_master(int arm) { return arm == HAL_ARM_MTMR || arm == HAL_ARM_MTML; }
+
+int64_t monotonic_ns(void*) {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+void monotonic_sleep_until(void*, int64_t deadline_ns) {
+  timespec ts;
+  ts.tv_sec = static_cast<time_t>(deadline_ns / 1000000000);
+  ts.tv_nsec = static_cast<long>(deadline_ns % 1000000000);
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+template <size_t N>
+void copy_text(char (&to)[N], const char* from) {
+  std::snprintf(to, N, "%s", from ? from : "");
+}
+
+const char* mode_name(hal_command_mode mode) {
+  switch (mode) {
+    case HAL_MODE_DISABLED: return "DISABLED";
+    case HAL_MODE_HOLD: return "HOLD";
+    case HAL_MODE_EFFORT: return "EFFORT";
+    case HAL_MODE_POSITION: return "POSITION";
+    case HAL_MODE_VELOCITY: return "VELOCITY";
+  }
+  return "unknown";
+}
+
+}  // namespace
+
+bool axis_is_driven(int arm, int axis) { return !(is_master(arm) && axis == HAL_MTM_GRIPPER_AXIS); }
+
+// ---------------------------------------------------------------------------------------------
+// Configuration.
+
+bool can_backend_config_from(const Config& config, CanBackendConfig* out, std::string* error) {
+  CanBackendConfig c;
+  const SocketCanConfig& s = config.hal.socketcan;
+  copy_text(c.source_file, config.source_file);
+  c.bitrate_bps = s.bitrate_bps;
+  c.rate_hz = config.loop.rate_hz;
+  c.slave_mode = s.slave_mode;
+  c.heartbeat_period_ms = s.heartbeat_period_ms;
+  c.heartbeat_timeout_ms = s.heartbeat_timeout_ms;
+  c.pdo_timeout_periods = s.pdo_timeout_periods;
+  c.read_deadline_fraction = s.read_deadline_fraction;
+  c.startup_timeout_ms = s.startup_timeout_ms;
+  c.io_node = s.io_node;
+  c.trocar_node[0] = s.trocar_node[0];
+  c.trocar_node[1] = s.trocar_node[1];
+  c.trocar_force_lsb_N = s.trocar_force_lsb_N;
+  const std::string label = std::string(config.source_file) + ": ";
+  if (s.heartbeat_timeout_ms <= s.heartbeat_period_ms) {
+    *error = label + "/hal/socketcan/heartbeat_timeout_ms: " + std::to_string(s.heartbeat_timeout_ms) +
+             " ms must exceed /hal/socketcan/heartbeat_period_ms (" + std::to_string(s.heartbeat_period_ms) + " ms)";
+    return false;
+  }
+  auto bus_of = [&](const char* name) {
+    for (int b = 0; b < c.bus_count; ++b) {
+      if (!std::strcmp(c.bus_interface[b], name)) return b;
+    }
+    if (c.bus_count == kMaxBuses) return -1;
+    copy_text(c.bus_interface[c.bus_count], name);
+    return c.bus_count++;
+  };
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    CanArmSetup& arm = c.arms[a];
+    const CanArmConfig& from = s.arms[a];
+    arm.present = config.arms[a].present;
+    if (!arm.present) continue;
+    arm.bus = bus_of(from.interface);
+    if (arm.bus < 0) {
+      *error = label + "/hal/socketcan/arms/" + kArmNames[a] + "/interface: \"" + from.interface +
+               "\" would be a fifth bus; at most " + std::to_string(kMaxBuses) + " are supported";
+      return false;
+    }
+    arm.first_node = from.first_node;
+    arm.axis_count = is_master(a) ? HAL_MTM_GRIPPER_AXIS + 1 : HAL_PSM_JAW_AXIS + 1;
+    arm.current_lsb_A = from.current_lsb_A;
+    RobotModel model;
+    LoadError load_error;
+    if (!load_urdf(config.arms[a].urdf, &model, &load_error)) {
+      *error = label + "/arms/" + kArmNames[a] + "/urdf: " + load_error.message;
+      return false;
+    }
+    if (model.dof != arm.axis_count) {
+      *error = label + "/arms/" + kArmNames[a] + "/urdf: " + std::to_string(model.dof) + " moving joints; the " +
+               kArmNames[a] + " drives are " + std::to_string(arm.axis_count) + " axes";
+      return false;
+    }
+    for (int i = 0; i < arm.axis_count; ++i) {
+      arm.counts_per_unit[i] = from.counts_per_unit[i];
+      arm.velocity_lsb[i] = from.velocity_lsb[i];
+      arm.torque_per_amp[i] = from.torque_per_amp[i];
+      arm.effort_limit[i] = model.effort_max[i];
+      arm.velocity_limit[i] = model.velocity_max[i];
+      arm.position_limit[i] = std::fmax(std::fabs(model.position_min[i]), std::fabs(model.position_max[i]));
+    }
+  }
+  c.io_bus = bus_of(s.io_interface);
+  if (c.io_bus < 0) {
+    *error = label + "/hal/socketcan/io/interface: \"" + s.io_interface + "\" would be a fifth bus";
+    return false;
+  }
+  NodeTable table;
+  if (!build_node_table(c, &table, error)) {
+    *error = label + *error;
+    return false;
+  }
+  *out = c;
+  return true;
+}
+
+bool build_node_table(const CanBackendConfig& c, NodeTable* table, std::string* error) {
+  *table = NodeTable{};
+  char text[256];
+  auto claim = [&](int bus, int node, NodeRef ref, const char* what) {
+    if (node < 1 || node > kMaxNode) {
+      std::snprintf(text, sizeof text, "%s: node id %d is outside 1..127", what, node);
+      *error = text;
+      return false;
+    }
+    NodeRef& slot = table->nodes[bus][node];
+    if (slot.kind != NodeKind::kNone) {
+      std::snprintf(text, sizeof text, "%s: node id %d on %s is taken already (by %s%s%d)", what, node,
+                    c.bus_interface[bus],
+                    slot.kind == NodeKind::kAxis ? kArmNames[slot.arm] : (slot.kind == NodeKind::kIo ? "the IO node" : "a trocar sensor"),
+                    slot.kind == NodeKind::kAxis ? " axis " : "", slot.kind == NodeKind::kAxis ? slot.axis : 0);
+      *error = text;
+      return false;
+    }
+    slot = ref;
+    return true;
+  };
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    const CanArmSetup& arm = c.arms[a];
+    if (!arm.present) continue;
+    for (int i = 0; i < arm.axis_count; ++i) {
+      char what[96];
+      std::snprintf(what, sizeof what, "/hal/socketcan/arms/%s/first_node (axis %d)", kArmNames[a], i);
+      if (!claim(arm.bus, arm.first_node + i, NodeRef{NodeKind::kAxis, a, i}, what)) return false;
+      // The 16-bit fields must hold the URDF's limits (with the 2x the controller may ask for).
+      const double current_max = arm.effort_limit[i] / (arm.current_lsb_A * arm.torque_per_amp[i]);
+      if (current_max > 32767.0) {
+        std::snprintf(text, sizeof text,
+                      "/hal/socketcan/arms/%s: axis %d effort limit %g needs %.0f current steps, more than the 16-bit "
+                      "field's 32767: raise current_lsb_A or torque_per_amp[%d]",
+                      kArmNames[a], i, arm.effort_limit[i], current_max, i);
+        *error = text;
+        return false;
+      }
+      const double velocity_max = 2.0 * arm.velocity_limit[i] / arm.velocity_lsb[i];
+      if (velocity_max > 32767.0) {
+        std::snprintf(text, sizeof text,
+                      "/hal/socketcan/arms/%s/velocity_lsb/%d: twice the velocity limit %g needs %.0f steps, more "
+                      "than the 16-bit field's 32767",
+                      kArmNames[a], i, arm.velocity_limit[i], velocity_max);
+        *error = text;
+        return false;
+      }
+      if (arm.position_limit[i] * arm.counts_per_unit[i] > 2.0e9) {
+        std::snprintf(text, sizeof text,
+                      "/hal/socketcan/arms/%s/counts_per_unit/%d: the joint limit %g is %.3g counts, past 32 bits",
+                      kArmNames[a], i, arm.position_limit[i], arm.position_limit[i] * arm.counts_per_unit[i]);
+        *error = text;
+        return false;
+      }
+    }
+  }
+  if (!claim(c.io_bus, c.io_node, NodeRef{NodeKind::kIo, -1, -1}, "/hal/socketcan/io/node")) return false;
+  const int psm[2] = {HAL_ARM_PSM1, HAL_ARM_PSM2};
+  for (int k = 0; k < 2; ++k) {
+    if (!c.arms[psm[k]].present) continue;
+    const char* what = k == 0 ? "/hal/socketcan/trocar/PSM1/node" : "/hal/socketcan/trocar/PSM2/node";
+    if (!claim(c.arms[psm[k]].bus, c.trocar_node[k], NodeRef{NodeKind::kTrocar, k, -1}, what)) return false;
+  }
+  return true;
+}
+
+void compute_bus_loads(const CanBackendConfig& c, BusLoad out[kMaxBuses]) {
+  for (int b = 0; b < kMaxBuses; ++b) out[b] = BusLoad{};
+  const double heartbeats_per_period = (1000.0 / c.heartbeat_period_ms) / c.rate_hz;
+  auto add = [&](int bus, int length, double per_period) {
+    out[bus].bits_per_period += per_period * worst_case_frame_bits(length);
+    if (per_period >= 1.0) out[bus].frames_per_period += static_cast<int>(per_period);
+  };
+  for (int b = 0; b < c.bus_count; ++b) add(b, 0, 1.0);  // SYNC
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    const CanArmSetup& arm = c.arms[a];
+    if (!arm.present) continue;
+    for (int i = 0; i < arm.axis_count; ++i) {
+      add(arm.bus, 8, 1.0);  // feedback
+      if (axis_is_driven(a, i)) add(arm.bus, is_master(a) ? 2 : 4, 1.0);  // target
+      add(arm.bus, 1, heartbeats_per_period);
+    }
+  }
+  add(c.io_bus, 1, 1.0);
+  add(c.io_bus, 1, heartbeats_per_period);
+  const int psm[2] = {HAL_ARM_PSM1, HAL_ARM_PSM2};
+  for (int k = 0; k < 2; ++k) {
+    if (!c.arms[psm[k]].present) continue;
+    add(c.arms[psm[k]].bus, 4, 1.0);
+    add(c.arms[psm[k]].bus, 1, heartbeats_per_period);
+  }
+  for (int b = 0; b < c.bus_count; ++b) out[b].load = out[b].bits_per_period * c.rate_hz / c.bitrate_bps;
+}
+
+bool check_bus_loads(const CanBackendConfig& c, std::string* error) {
+  BusLoad loads[kMaxBuses];
+  compute_bus_loads(c, loads);
+  for (int b = 0; b < c.bus_count; ++b) {
+    if (loads[b].load <= kMaxBusLoad) continue;
+    std::string members;
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      if (c.arms[a].present && c.arms[a].bus == b) members += std::string(members.empty() ? "" : ", ") + kArmNames[a];
+    }
+    if (c.io_bus == b) members += std::string(members.empty() ? "" : ", ") + "IO node";
+    char text[320];
+    std::snprintf(text, sizeof text,
+                  "bus %s: planned load %.1f %% (%d frames, %.0f bits per period worst case, at %g Hz on %g kbit/s; "
+                  "%s) is over the %.0f %% limit: put an arm on another bus or lower /loop/rate_hz (at most %.0f Hz here)",
+                  c.bus_interface[b], 100.0 * loads[b].load, loads[b].frames_per_period, loads[b].bits_per_period,
+                  c.rate_hz, c.bitrate_bps / 1000.0, members.c_str(), 100.0 * kMaxBusLoad,
+                  std::floor(kMaxBusLoad * c.bitrate_bps / loads[b].bits_per_period));
+    *error = text;
+    return false;
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The backend.
+
+struct AxisLink {
+  int bus = 0;
+  int node = 0;
+  bool driven = false;
+  AxisFeedback feedback;
+  bool fresh = false;
+  bool ever = false;
+  int missed = 0;
+  DriveState state = DriveState::kNotReadyToSwitchOn;
+  bool enabled_seen = false;     // op enabled reached since the last enable request
+  uint16_t controlword = 0xFFFF; // last sent
+  int periods_since_controlword = 0;
+};
+
+struct NodeLink {   // every node, for the heartbeat consumer and NMT state
+  bool used = false;
+  NodeKind kind = NodeKind::kNone;
+  uint8_t nmt_state = 0xFF;
+  bool boot_seen = false;
+  int64_t last_heartbeat_ns = 0;
+  uint32_t device_type = 0;
+};
+
+class CanBackend {
+ public:
+  CanBackendConfig config;
+  NodeTable table;
+  int fds[kMaxBuses] = {-1, -1, -1, -1};
+  bool own_fds = false;
+  CanClock clock;
+  int64_t period_ns = 5000000;
+
+  AxisLink axes[HAL_ARM_COUNT][HAL_MAX_AXES];
+  NodeLink nodes[kMaxBuses][kMaxNode + 1];
+  uint8_t io_bits = 0;
+  bool io_fresh = false;
+  int16_t trocar_raw[2][2] = {};
+  bool trocar_fresh[2] = {};
+  int expected_fresh = 0;
+  int fresh_count = 0;
+
+  bool running = false;  // start-up done: the consumer checks are on
+  uint64_t sequence = 0;
+  int64_t sync_ns = 0;
+  uint32_t active = 0;
+  uint32_t latched = 0;
+  bool fault_latched = false;
+  uint64_t protocol_errors = 0;
+  char message[160] = {};
+  CanBackendStats stats;
+
+  can_frame tx[kMaxBuses][kTxCapacity];
+  int tx_count[kMaxBuses] = {};
+  can_frame rx[kRxCapacity];
+
+  int64_t now() { return clock.now_ns(clock.context); }
+
+  void describe_node(int bus, int node, char* out, size_t size) const {
+    const NodeRef& ref = table.nodes[bus][node];
+    if (ref.kind == NodeKind::kAxis) {
+      std::snprintf(out, size, "%s axis %d (node %d, %s)", kArmNames[ref.arm], ref.axis, node, config.bus_interface[bus]);
+    } else if (ref.kind == NodeKind::kIo) {
+      std::snprintf(out, size, "IO node (node %d, %s)", node, config.bus_interface[bus]);
+    } else if (ref.kind == NodeKind::kTrocar) {
+      std::snprintf(out, size, "%s trocar sensor (node %d, %s)", ref.arm == 0 ? "PSM1" : "PSM2", node,
+                    config.bus_interface[bus]);
+    } else {
+      std::snprintf(out, size, "node %d on %s", node, config.bus_interface[bus]);
+    }
+  }
+
+  void raise(uint32_t bit, const char* format, ...) __attribute__((format(printf, 3, 4))) {
+    active |= bit;
+    latched |= bit;
+    if (running) fault_latched = true;
+    va_list args;
+    va_start(args, format);
+    std::vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+  }
+
+  void protocol_error(int bus, const can_frame& f, const char* why) {
+    ++protocol_errors;
+    raise(HAL_FAULT_PROTOCOL, "%s: frame 0x%03X [%d]: %s (not applied)", config.bus_interface[bus],
+          f.can_id & CAN_SFF_MASK, f.can_dlc, why);
+  }
+
+  void queue(int bus, const can_frame& f) {
+    if (tx_count[bus] < kTxCapacity) tx[bus][tx_count[bus]++] = f;
+  }
+
+  int flush(int bus) {
+    const int n = tx_count[bus];
+    tx_count[bus] = 0;
+    if (n == 0) return 0;
+    const int sent = send_frames(fds[bus], tx[bus], n);
+    ++stats.send_calls;
+    if (sent > 0) stats.frames_sent += static_cast<uint64_t>(sent);
+    if (sent != n) {
+      raise(HAL_FAULT_COMMUNICATION, "%s: sent %d of %d frames (transmit queue full or bus down)",
+            config.bus_interface[bus], sent < 0 ? 0 : sent, n);
+      return -1;
+    }
+    return 0;
+  }
+  void flush_all() {
+    for (int b = 0; b < config.bus_count; ++b) flush(b);
+  }
+
+  // One received frame. `late`: it came before this period's SYNC, so a synchronous PDO in it
+  // missed its deadline.
+  void process(int bus, const can_frame& f, bool late, SdoMessage* sdo_answer, int* sdo_node) {
+    ++stats.frames_received;
+    char who[96];
+    const BusCondition condition = bus_condition_of(f);
+    if (condition == BusCondition::kBusOff) {
+      raise(HAL_FAULT_COMMUNICATION, "%s: bus-off", config.bus_interface[bus]);
+      return;
+    }
+    if (condition == BusCondition::kErrorPassive) {
+      raise(HAL_FAULT_COMMUNICATION, "%s: error-passive", config.bus_interface[bus]);
+      return;
+    }
+    if (condition == BusCondition::kOtherError) return;  // warnings, restarts: not a state
+    if (f.can_id & (CAN_RTR_FLAG | CAN_EFF_FLAG)) {
+      protocol_error(bus, f, "remote or extended frame on a CANopen bus");
+      return;
+    }
+    uint32_t function = 0;
+    int node = 0;
+    split_cob_id(f.can_id, &function, &node);
+    if (node == 0) {
+      protocol_error(bus, f, "NMT or SYNC from another master");
+      return;
+    }
+    const NodeRef& ref = table.nodes[bus][node];
+    if (ref.kind == NodeKind::kNone) {
+      protocol_error(bus, f, "no such node on this bus");
+      return;
+    }
+    describe_node(bus, node, who, sizeof who);
+    NodeLink& link = nodes[bus][node];
+    switch (function) {
+      case kCobEmcy: {
+        uint16_t code = 0;
+        uint8_t reg = 0;
+        if (!decode_emcy(f, &code, &reg)) {
+          protocol_error(bus, f, "EMCY of the wrong length");
+          return;
+        }
+        if (code == 0) return;  // "error reset / no error"
+        raise(ref.kind == NodeKind::kAxis ? HAL_FAULT_AMPLIFIER : HAL_FAULT_SENSOR,
+              "%s: EMCY 0x%04X (error register 0x%02X)", who, code, reg);
+        if (ref.kind == NodeKind::kAxis) axes[ref.arm][ref.axis].state = DriveState::kFault;
+        return;
+      }
+      case kCobTpdo1: {
+        if (late) {
+          ++stats.late_pdos;
+          protocol_error(bus, f, "feedback PDO after its read deadline");
+          return;
+        }
+        if (ref.kind == NodeKind::kAxis) {
+          AxisLink& axis = axes[ref.arm][ref.axis];
+          AxisFeedback fb;
+          if (!decode_axis_feedback(f, &fb)) {
+            protocol_error(bus, f, "axis feedback PDO of the wrong length");
+            return;
+          }
+          axis.feedback = fb;
+          if (!axis.fresh) ++fresh_count;
+          axis.fresh = axis.ever = true;
+        } else if (ref.kind == NodeKind::kIo) {
+          uint8_t bits = 0;
+          if (!decode_u8(f, &bits)) {
+            protocol_error(bus, f, "IO PDO of the wrong length");
+            return;
+          }
+          io_bits = bits;
+          if (!io_fresh) ++fresh_count;
+          io_fresh = true;
+        } else {
+          int16_t fx = 0, fy = 0;
+          if (!decode_trocar(f, &fx, &fy)) {
+            protocol_error(bus, f, "force PDO of the wrong length");
+            return;
+          }
+          trocar_raw[ref.arm][0] = fx;
+          trocar_raw[ref.arm][1] = fy;
+          if (!trocar_fresh[ref.arm]) ++fresh_count;
+          trocar_fresh[ref.arm] = true;
+        }
+        return;
+      }
+      case kCobTpdo2: {
+        uint16_t sw = 0;
+        if (ref.kind != NodeKind::kAxis || !decode_u16(f, &sw)) {
+          protocol_error(bus, f, "statusword PDO from a non-drive or of the wrong length");
+          return;
+        }
+        AxisLink& axis = axes[ref.arm][ref.axis];
+        const DriveState before = axis.state;  // kFault already when an EMCY said so
+        axis.state = drive_state_of(sw);
+        if (axis.state == DriveState::kOperationEnabled) axis.enabled_seen = true;
+        if (axis.state == before) return;
+        if (axis.state == DriveState::kFault || axis.state == DriveState::kFaultReactionActive) {
+          raise(HAL_FAULT_AMPLIFIER, "%s: drive fault (statusword 0x%04X)", who, sw);
+        } else if (axis.enabled_seen && axis.state != DriveState::kOperationEnabled &&
+                   (axis.controlword & 0x0F) == kCwEnableOperation) {
+          raise(HAL_FAULT_AMPLIFIER, "%s: left operation enabled (now %s)", who, drive_state_name(axis.state));
+        }
+        return;
+      }
+      case kCobHeartbeat: {
+        uint8_t state = 0;
+        if (!decode_u8(f, &state)) {
+          protocol_error(bus, f, "heartbeat of the wrong length");
+          return;
+        }
+        link.last_heartbeat_ns = now();
+        if (state == kNmtBootUp) link.boot_seen = true;
+        if (running && state != kNmtOperational) {
+          raise(HAL_FAULT_COMMUNICATION, "%s: left operational (heartbeat says %s)", who, nmt_state_name(state));
+        }
+        link.nmt_state = state;
+        return;
+      }
+      case kCobSdoTx: {
+        if (sdo_answer && sdo_node && *sdo_node == node) {
+          *sdo_answer = decode_sdo(f, false);
+          *sdo_node = -node;  // answered
+          return;
+        }
+        protocol_error(bus, f, "SDO answer nobody asked for");
+        return;
+      }
+      default:
+        protocol_error(bus, f, "not in the frame map");
+        return;
+    }
+  }
+
+  // Receives and processes everything waiting on every bus.
+  void drain(bool late) {
+    for (int b = 0; b < config.bus_count; ++b) {
+      for (;;) {
+        int malformed = 0;
+        const int n = receive_frames(fds[b], rx, kRxCapacity, &malformed);
+        for (int k = 0; k < malformed; ++k) {
+          ++protocol_errors;
+          raise(HAL_FAULT_PROTOCOL, "%s: a datagram that is not a CAN frame (not applied)", config.bus_interface[b]);
+        }
+        if (n <= 0) break;
+        for (int i = 0; i < n; ++i) process(b, rx[i], late, nullptr, nullptr);
+        if (n < kRxCapacity) break;
+      }
+    }
+  }
+
+  // Start-up helpers: wait until `done` or the start-up timeout, processing frames.
+  template <typename Done>
+  bool wait_for(Done done, SdoMessage* sdo_answer = nullptr, int* sdo_node = nullptr) {
+    const int64_t start = monotonic_ns(nullptr);
+    const int64_t timeout = static_cast<int64_t>(config.startup_timeout_ms) * 1000000;
+    for (;;) {
+      for (int b = 0; b < config.bus_count; ++b) {
+        const int n = receive_frames(fds[b], rx, kRxCapacity, nullptr);
+        for (int i = 0; i < n; ++i) process(b, rx[i], false, sdo_answer, sdo_node);
+      }
+      if (done()) return true;
+      const int64_t left = timeout - (monotonic_ns(nullptr) - start);
+      if (left <= 0) return false;
+      wait_readable(fds, config.bus_count, left < 2000000 ? left : 2000000);
+    }
+  }
+
+  bool sdo(int bus, int node, const SdoMessage& request, SdoMessage* answer, hal_error* error) {
+    int pending = node;
+    queue(bus, sdo_request_frame(node, request));
+    flush(bus);
+    char who[96];
+    describe_node(bus, node, who, sizeof who);
+    if (!wait_for([&] { return pending < 0; }, answer, &pending)) {
+      std::snprintf(error->message, sizeof error->message, "socketcan: %s: no SDO answer for 0x%04X:%02X within %d ms",
+                    who, request.index, request.subindex, config.startup_timeout_ms);
+      return false;
+    }
+    if (answer->kind == SdoKind::kAbort) {
+      std::snprintf(error->message, sizeof error->message, "socketcan: %s: SDO %s 0x%04X:%02X aborted, code 0x%08X", who,
+                    request.kind == SdoKind::kUploadRequest ? "read of" : "write to", request.index, request.subindex,
+                    answer->value);
+      return false;
+    }
+    const SdoKind expected =
+        request.kind == SdoKind::kUploadRequest ? SdoKind::kUploadResponse : SdoKind::kDownloadResponse;
+    if (answer->kind != expected || answer->index != request.index || answer->subindex != request.subindex) {
+      std::snprintf(error->message, sizeof error->message,
+                    "socketcan: %s: SDO answer does not match the request 0x%04X:%02X", who, request.index,
+                    request.subindex);
+      return false;
+    }
+    return true;
+  }
+
+  bool download(int bus, int node, uint16_t index, uint8_t size, uint32_t value, hal_error* error) {
+    SdoMessage request;
+    request.kind = SdoKind::kDownloadRequest;
+    request.index = index;
+    request.size = size;
+    request.value = value;
+    SdoMessage answer;
+    return sdo(bus, node, request, &answer, error);
+  }
+
+  bool startup(hal_error* error) {
+    char who[96];
+    // 1. Reset communication on every bus; every expected node must boot up.
+    for (int b = 0; b < config.bus_count; ++b) {
+      queue(b, nmt_frame(kNmtResetCommunication, 0));
+      flush(b);
+    }
+    auto missing = [&](bool (*check)(const NodeLink&), int* bus, int* node) {
+      int count = 0;
+      for (int b = 0; b < config.bus_count; ++b) {
+        for (int n = 1; n <= kMaxNode; ++n) {
+          if (!nodes[b][n].used || check(nodes[b][n])) continue;
+          if (count++ == 0) {
+            *bus = b;
+            *node = n;
+          }
+        }
+      }
+      return count;
+    };
+    int bus = 0, node = 0;
+    wait_for([&] { return missing([](const NodeLink& l) { return l.boot_seen; }, &bus, &node) == 0; });
+    int count = missing([](const NodeLink& l) { return l.boot_seen; }, &bus, &node);
+    if (count > 0) {
+      describe_node(bus, node, who, sizeof who);
+      std::snprintf(error->message, sizeof error->message, "socketcan: no boot-up from %s within %d ms%s", who,
+                    config.startup_timeout_ms,
+                    count > 1 ? (std::string(" (and ") + std::to_string(count - 1) + " more nodes)").c_str() : "");
+      return false;
+    }
+    // 2. SDO configuration of every node.
+    for (int b = 0; b < config.bus_count; ++b) {
+      for (int n = 1; n <= kMaxNode; ++n) {
+        NodeLink& link = nodes[b][n];
+        if (!link.used) continue;
+        const NodeRef& ref = table.nodes[b][n];
+        SdoMessage request;
+        request.kind = SdoKind::kUploadRequest;
+        request.index = kObjDeviceType;
+        SdoMessage answer;
+        if (!sdo(b, n, request, &answer, error)) return false;
+        const uint32_t expected = ref.kind == NodeKind::kAxis ? kDeviceTypeDrive
+                                  : ref.kind == NodeKind::kIo ? kDeviceTypeIo
+                                                              : kDeviceTypeForce;
+        if (answer.value != expected) {
+          describe_node(b, n, who, sizeof who);
+          std::snprintf(error->message, sizeof error->message,
+                        "socketcan: %s: device type 0x%08X, expected 0x%08X (%s)", who, answer.value, expected,
+                        ref.kind == NodeKind::kAxis ? "a CiA 402 drive"
+                        : ref.kind == NodeKind::kIo ? "a CiA 401 IO module"
+                                                    : "a force sensor");
+          return false;
+        }
+        link.device_type = answer.value;
+        if (!download(b, n, kObjProducerHeartbeatTime, 2, static_cast<uint32_t>(config.heartbeat_period_ms), error)) {
+          return false;
+        }
+        const uint32_t cycle_us = static_cast<uint32_t>(period_ns / 1000);
+        if (!download(b, n, kObjCommunicationCyclePeriod, 4, cycle_us, error)) return false;
+        if (!download(b, n, kObjSynchronousWindow, 4,
+                      static_cast<uint32_t>(config.read_deadline_fraction * static_cast<double>(cycle_us)), error)) {
+          return false;
+        }
+        if (ref.kind == NodeKind::kAxis) {
+          const int8_t mode = is_master(ref.arm) ? kModeCst
+                              : config.slave_mode == CanSlaveMode::kVelocity ? kModeCsv
+                                                                              : kModeCsp;
+          if (!download(b, n, kObjModesOfOperation, 1, static_cast<uint8_t>(mode), error)) return false;
+        }
+      }
+    }
+    // 3. Operational.
+    for (int b = 0; b < config.bus_count; ++b) {
+      queue(b, nmt_frame(kNmtStart, 0));
+      flush(b);
+    }
+    wait_for([&] {
+      return missing([](const NodeLink& l) { return l.nmt_state == kNmtOperational; }, &bus, &node) == 0;
+    });
+    count = missing([](const NodeLink& l) { return l.nmt_state == kNmtOperational; }, &bus, &node);
+    if (count > 0) {
+      describe_node(bus, node, who, sizeof who);
+      std::snprintf(error->message, sizeof error->message,
+                    "socketcan: %s is not operational after NMT start (heartbeat says %s)", who,
+                    nmt_state_name(nodes[bus][node].nmt_state));
+      return false;
+    }
+    // 4. Every drive to "switched on" (shutdown, then switch on); write() enables operation.
+    const uint16_t steps[2] = {kCwShutdown, kCwSwitchOn};
+    const DriveState reached[2] = {DriveState::kReadyToSwitchOn, DriveState::kSwitchedOn};
+    for (int s = 0; s < 2; ++s) {
+      for_each_axis([&](int a, int i, AxisLink& axis) {
+        queue(axis.bus, controlword_frame(axis.node, steps[s]));
+        axis.controlword = steps[s];
+      });
+      flush_all();
+      int bad_arm = -1, bad_axis = -1;
+      auto all_there = [&] {
+        bad_arm = -1;
+        for_each_axis([&](int a, int i, AxisLink& axis) {
+          if (axis.state != reached[s] && bad_arm < 0) {
+            bad_arm = a;
+            bad_axis = i;
+          }
+        });
+        return bad_arm < 0;
+      };
+      wait_for(all_there);
+      if (!all_there()) {
+        const AxisLink& axis = axes[bad_arm][bad_axis];
+        describe_node(axis.bus, axis.node, who, sizeof who);
+        std::snprintf(error->message, sizeof error->message, "socketcan: %s: still %s after controlword 0x%04X", who,
+                      drive_state_name(axis.state), steps[s]);
+        return false;
+      }
+    }
+    if (active) {
+      std::snprintf(error->message, sizeof error->message, "socketcan: start-up: %s", message);
+      return false;
+    }
+    const int64_t t = now();
+    for (int b = 0; b < config.bus_count; ++b) {
+      for (int n = 1; n <= kMaxNode; ++n) nodes[b][n].last_heartbeat_ns = t;
+    }
+    running = true;
+    return true;
+  }
+
+  template <typename F>
+  void for_each_axis(F f) {
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      if (!config.arms[a].present) continue;
+      for (int i = 0; i < config.arms[a].axis_count; ++i) f(a, i, axes[a][i]);
+    }
+  }
+
+  int read(hal_input_frame* in) {
+    // What came since the last period: asynchronous frames, or feedback that missed its deadline.
+    drain(/*late=*/true);
+    active = fault_latched ? latched : 0;
+    for_each_axis([&](int, int, AxisLink& axis) { axis.fresh = false; });
+    io_fresh = trocar_fresh[0] = trocar_fresh[1] = false;
+    fresh_count = 0;
+    for (int b = 0; b < config.bus_count; ++b) {
+      queue(b, sync_frame());
+      flush(b);
+    }
+    ++stats.syncs;
+    sync_ns = now();
+    const int64_t wait_ns = config.read_wait_ns > 0
+                                ? config.read_wait_ns
+                                : static_cast<int64_t>(config.read_deadline_fraction * static_cast<double>(period_ns));
+    const int64_t wall_start = monotonic_ns(nullptr);
+    for (;;) {
+      drain(/*late=*/false);
+      if (fresh_count >= expected_fresh) break;
+      const int64_t left = wait_ns - (monotonic_ns(nullptr) - wall_start);
+      if (left <= 0 || wait_readable(fds, config.bus_count, left) <= 0) {
+        drain(false);
+        break;
+      }
+    }
+
+    const int64_t t = now();
+    char who[96];
+    std::memset(in, 0, sizeof *in);
+    in->sequence = ++sequence;
+    in->timestamp_ns = sync_ns;
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      const CanArmSetup& arm = config.arms[a];
+      if (!arm.present) continue;
+      hal_arm_input& out = in->arm[a];
+      out.present = 1;
+      out.axis_count = static_cast<uint8_t>(arm.axis_count);
+      for (int i = 0; i < arm.axis_count; ++i) {
+        AxisLink& axis = axes[a][i];
+        if (!axis.fresh) {
+          ++axis.missed;
+          ++stats.stale_axes;
+          out.axis_status[i] |= HAL_AXIS_STALE;
+          if (axis.missed >= config.pdo_timeout_periods) {
+            describe_node(axis.bus, axis.node, who, sizeof who);
+            raise(HAL_FAULT_COMMUNICATION, "%s: no feedback PDO for %d periods", who, axis.missed);
+          }
+        } else {
+          axis.missed = 0;
+        }
+        if (axis.state != DriveState::kOperationEnabled && axis.state != DriveState::kSwitchedOn &&
+            axis.state != DriveState::kReadyToSwitchOn) {
+          out.axis_status[i] |= HAL_AXIS_AMPLIFIER_FAULT;
+        }
+        out.position[i] = position_from_counts(axis.feedback.position, arm.counts_per_unit[i]);
+        out.velocity[i] = velocity_from_raw(axis.feedback.velocity, arm.velocity_lsb[i]);
+        out.effort[i] = effort_from_current(axis.feedback.current, arm.current_lsb_A, arm.torque_per_amp[i]);
+      }
+    }
+    in->console = console_from_bits(io_bits);
+    const int psm[2] = {HAL_ARM_PSM1, HAL_ARM_PSM2};
+    for (int k = 0; k < 2; ++k) {
+      if (!config.arms[psm[k]].present) continue;
+      hal_trocar_force& tf = in->trocar[k];
+      const bool invalid = trocar_raw[k][0] == kTrocarInvalid || trocar_raw[k][1] == kTrocarInvalid;
+      tf.valid = trocar_fresh[k] && !invalid ? 1 : 0;
+      if (!invalid) {
+        tf.force[0] = trocar_raw[k][0] * config.trocar_force_lsb_N;
+        tf.force[1] = trocar_raw[k][1] * config.trocar_force_lsb_N;
+      }
+    }
+    // Heartbeat consumer.
+    const int64_t timeout_ns = static_cast<int64_t>(config.heartbeat_timeout_ms) * 1000000;
+    for (int b = 0; b < config.bus_count; ++b) {
+      for (int n = 1; n <= kMaxNode; ++n) {
+        NodeLink& link = nodes[b][n];
+        if (!link.used || t - link.last_heartbeat_ns <= timeout_ns) continue;
+        describe_node(b, n, who, sizeof who);
+        raise(HAL_FAULT_COMMUNICATION, "%s: heartbeat lost (none for %lld ms)", who,
+              static_cast<long long>((t - link.last_heartbeat_ns) / 1000000));
+        link.last_heartbeat_ns = t;  // one message per timeout, not one per period
+      }
+    }
+    return fault_latched ? -1 : 0;
+  }
+
+  int write(const hal_output_frame* out) {
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      const CanArmSetup& arm = config.arms[a];
+      if (!arm.present) continue;
+      const hal_arm_output& cmd = out->arm[a];
+      const bool master = is_master(a);
+      const hal_command_mode drive_mode = master ? HAL_MODE_EFFORT
+                                          : config.slave_mode == CanSlaveMode::kVelocity ? HAL_MODE_VELOCITY
+                                                                                          : HAL_MODE_POSITION;
+      bool enable = !fault_latched && cmd.amplifier_enable && cmd.mode != HAL_MODE_DISABLED;
+      if (enable && cmd.mode != drive_mode && cmd.mode != HAL_MODE_HOLD) {
+        ++protocol_errors;
+        raise(HAL_FAULT_PROTOCOL, "%s: mode %s is not what its drives run (%s): not applied, arm disabled",
+              kArmNames[a], mode_name(cmd.mode), mode_name(drive_mode));
+        enable = false;
+      }
+      const double* field = drive_mode == HAL_MODE_EFFORT ? cmd.effort
+                            : drive_mode == HAL_MODE_POSITION ? cmd.position
+                                                              : cmd.velocity;
+      if (enable && cmd.mode == drive_mode) {
+        for (int i = 0; i < arm.axis_count; ++i) {
+          if (axis_is_driven(a, i) && !std::isfinite(field[i])) {
+            ++protocol_errors;
+            raise(HAL_FAULT_PROTOCOL, "%s axis %d: non-finite %s target: not applied, arm disabled", kArmNames[a], i,
+                  mode_name(drive_mode));
+            enable = false;
+            break;
+          }
+        }
+      }
+      const bool hold = enable && cmd.mode == HAL_MODE_HOLD;
+      for (int i = 0; i < arm.axis_count; ++i) {
+        AxisLink& axis = axes[a][i];
+        const uint16_t cw = enable ? static_cast<uint16_t>(kCwEnableOperation | (hold ? static_cast<uint16_t>(kCwHalt) : 0u))
+                                    : static_cast<uint16_t>(kCwShutdown);
+        ++axis.periods_since_controlword;
+        // Sent on change, and again while the drive has not followed for a few periods.
+        const bool want_enabled = (cw & 0x0F) == kCwEnableOperation;
+        const bool not_following = want_enabled ? axis.state != DriveState::kOperationEnabled
+                                                : axis.state == DriveState::kOperationEnabled;
+        if (cw != axis.controlword || (not_following && axis.periods_since_controlword > 3 && !fault_latched)) {
+          if (want_enabled && (axis.controlword & 0x0F) != kCwEnableOperation) axis.enabled_seen = false;
+          queue(axis.bus, controlword_frame(axis.node, cw));
+          axis.controlword = cw;
+          axis.periods_since_controlword = 0;
+        }
+        if (!axis.driven) continue;
+        if (drive_mode == HAL_MODE_EFFORT) {
+          const double effort = enable && !hold ? cmd.effort[i] : 0.0;
+          queue(axis.bus, target_current_frame(axis.node, current_from_effort(effort, arm.current_lsb_A,
+                                                                              arm.torque_per_amp[i])));
+        } else if (drive_mode == HAL_MODE_POSITION) {
+          const int32_t counts = enable && !hold ? counts_from_position(cmd.position[i], arm.counts_per_unit[i])
+                                                 : axis.feedback.position;
+          queue(axis.bus, target_position_frame(axis.node, counts));
+        } else {
+          const double v = enable && !hold ? cmd.velocity[i] : 0.0;
+          queue(axis.bus, target_velocity_frame(axis.node, velocity_target_raw(v, arm.velocity_lsb[i])));
+        }
+      }
+    }
+    int status = 0;
+    for (int b = 0; b < config.bus_count; ++b) status |= flush(b);
+    return status == 0 ? 0 : -1;
+  }
+
+  void report(hal_fault_report* r) {
+    r->active = active;
+    r->latched = latched;
+    r->protocol_errors = protocol_errors;
+    copy_text(r->last_message, message);
+  }
+};
+
+CanBackend* can_backend_create(const CanBackendConfig& config, const int* bus_fds, const CanClock* clock,
+                               hal_error* error) {
+  std::string text;
+  if (!(config.rate_hz > 0.0) || config.bus_count < 1) {
+    std::snprintf(error->message, sizeof error->message, "socketcan: a positive rate and at least one bus are needed");
+    return nullptr;
+  }
+  CanBackend* b = new CanBackend();
+  b->config = config;
+  b->period_ns = std::llround(1e9 / config.rate_hz);
+  if (!build_node_table(config, &b->table, &text) || !check_bus_loads(config, &text)) {
+    const std::string full = std::string("socketcan: ") + config.source_file + (config.source_file[0] ? ": " : "") + text;
+    copy_text(error->message, full.c_str());
+    delete b;
+    return nullptr;
+  }
+  for (int i = 0; i < config.bus_count; ++i) b->fds[i] = bus_fds[i];
+  if (clock && clock->now_ns) {
+    b->clock = *clock;
+  } else {
+    b->clock.now_ns = monotonic_ns;
+    b->clock.sleep_until = monotonic_sleep_until;
+  }
+  for (int bus = 0; bus < config.bus_count; ++bus) {
+    for (int n = 1; n <= kMaxNode; ++n) {
+      const NodeRef& ref = b->table.nodes[bus][n];
+      if (ref.kind == NodeKind::kNone) continue;
+      b->nodes[bus][n].used = true;
+      b->nodes[bus][n].kind = ref.kind;
+      ++b->expected_fresh;
+      if (ref.kind == NodeKind::kAxis) {
+        AxisLink& axis = b->axes[ref.arm][ref.axis];
+        axis.bus = bus;
+        axis.node = n;
+        axis.driven = axis_is_driven(ref.arm, ref.axis);
+      }
+    }
+  }
+  if (!b->startup(error)) {
+    delete b;
+    return nullptr;
+  }
+  return b;
+}
+
+CanBackend* can_backend_open(const CanBackendConfig& config, hal_error* error) {
+  int fds[kMaxBuses] = {-1, -1, -1, -1};
+  for (int i = 0; i < config.bus_count; ++i) {
+    std::string text;
+    fds[i] = open_raw_socket(config.bus_interface[i], &text);
+    if (fds[i] < 0) {
+      std::snprintf(error->message, sizeof error->message, "socketcan: %s", text.c_str());
+      for (int k = 0; k < i; ++k) close(fds[k]);
+      return nullptr;
+    }
+  }
+  CanBackend* b = can_backend_create(config, fds, nullptr, error);
+  if (!b) {
+    for (int i = 0; i < config.bus_count; ++i) close(fds[i]);
+    return nullptr;
+  }
+  b->own_fds = true;
+  return b;
+}
+
+void can_backend_destroy(CanBackend* b) {
+  if (!b) return;
+  if (b->running) {
+    // Leave the drives with their amplifiers off and the nodes pre-operational.
+    for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+      if (!b->config.arms[a].present) continue;
+      for (int i = 0; i < b->config.arms[a].axis_count; ++i) {
+        b->queue(b->axes[a][i].bus, controlword_frame(b->axes[a][i].node, kCwShutdown));
+      }
+    }
+    for (int bus = 0; bus < b->config.bus_count; ++bus) {
+      b->queue(bus, nmt_frame(kNmtPreOperational, 0));
+      b->flush(bus);
+    }
+  }
+  if (b->own_fds) {
+    for (int i = 0; i < b->config.bus_count; ++i) close(b->fds[i]);
+  }
+  delete b;
+}
+
+int can_backend_read(CanBackend* b, hal_input_frame* in) { return b->read(in); }
+int can_backend_write(CanBackend* b, const hal_output_frame* out) { return b->write(out); }
+int64_t can_backend_now_ns(CanBackend* b) { return b->now(); }
+void can_backend_sleep_until(CanBackend* b, int64_t deadline_ns) { b->clock.sleep_until(b->clock.context, deadline_ns); }
+void can_backend_faults(CanBackend* b, hal_fault_report* report) { b->report(report); }
+const CanBackendStats& can_backend_stats(const CanBackend* b) { return b->stats; }
+DriveState can_backend_drive_state(const CanBackend* b, int arm, int axis) { return b->axes[arm][axis].state; }
+
+CanBackend* can_backend(hal_backend* backend) { return reinterpret_cast<CanBackend*>(backend); }
+hal_backend* as_hal_backend(CanBackend* backend) { return reinterpret_cast<hal_backend*>(backend); }
+
+}  // namespace suture::can
+
+namespace {
+
+using suture::can::can_backend;
+
+int socketcan_open(const void* backend_config, hal_backend** out, hal_error* error) {
+  if (!backend_config || !out) {
+    if (error) std::snprintf(error->message, sizeof error->message, "socketcan: open needs a CanBackendConfig");
+    return -1;
+  }
+  hal_error local{};
+  suture::can::CanBackend* b =
+      suture::can::can_backend_open(*static_cast<const suture::can::CanBackendConfig*>(backend_config), error ? error : &local);
+  if (!b) return -1;
+  *out = suture::can::as_hal_backend(b);
+  return 0;
+}
+int socketcan_read(hal_backend* b, hal_input_frame* in) { return suture::can::can_backend_read(can_backend(b), in); }
+int socketcan_write(hal_backend* b, const hal_output_frame* out) {
+  return suture::can::can_backend_write(can_backend(b), out);
+}
+int64_t socketcan_now_ns(hal_backend* b) { return suture::can::can_backend_now_ns(can_backend(b)); }
+void socketcan_sleep_until(hal_backend* b, int64_t deadline_ns) {
+  suture::can::can_backend_sleep_until(can_backend(b), deadline_ns);
+}
+void socketcan_faults(hal_backend* b, hal_fault_report* report) { suture::can::can_backend_faults(can_backend(b), report); }
+void socketcan_close(hal_backend* b) { suture::can::can_backend_destroy(can_backend(b)); }
+
+}  // namespace
+
+extern "C" const hal_methods socketcan_hal_methods = {
+    HAL_INTERFACE_VERSION, "socketcan", socketcan_open, socketcan_read, socketcan_write, socketcan_now_ns,
+    socketcan_sleep_until, socketcan_faults,         socketcan_close,
+};
