@@ -149,3 +149,16 @@ $(BUILD)/benchbin/%: $(BUILD)/obj/test/bench/%.cpp.o $(call obj_of,$(SUPPORT_SRC
 	$(Q)$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS) $(BENCH_LDLIBS)
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)
+
+# Hardware in the loop on vcan: the controller program of the scenarios (test/hil/) and the run
+# in a QEMU guest with Debian's kernel (tools/hil.sh; docs/can.md).
+HIL_CONTROLLER := $(BUILD)/hil/hil_controller
+$(HIL_CONTROLLER): $(BUILD)/obj/test/hil/hil_controller.cpp.o $(LIBS_ALL)
+	@mkdir -p $(dir $@)
+	@echo "LINK $@"
+	$(Q)$(CXX) $(LDSAN) -o $@ $< $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
+
+.PHONY: hil
+hil: check-deps
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(HIL_CONTROLLER)
+	@tools/hil.sh $(BUILD)

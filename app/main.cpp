@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "app/commands.h"
+#include "sim_hal/can_emulator/emulator_command.h"
 
 namespace {
 
@@ -16,11 +17,12 @@ constexpr Subcommand kSubcommands[] = {
     {"model", suture::app::model_command, "inspect a URDF: info, fk, jacobian, rnea, crba"},
     {"demo", suture::app::demo_command, "a short simulated run of the arms from a configuration"},
     {"fsm", suture::app::fsm_command, "print the password state machine's table"},
+    {"can-emulator", suture::sim::can_emulator_command, "play the CAN drives and sensors on vcan (HIL)"},
 };
 
 void usage(std::FILE* out) {
   std::fprintf(out, "usage: suture <command> [options]\n\ncommands:\n");
-  for (const Subcommand& c : kSubcommands) std::fprintf(out, "  %-8s %s\n", c.name, c.summary);
+  for (const Subcommand& c : kSubcommands) std::fprintf(out, "  %-12s %s\n", c.name, c.summary);
   std::fprintf(out, "\n'suture <command> --help' describes each command.\n");
 }
 

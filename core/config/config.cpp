@@ -26,6 +26,7 @@ constexpr double kIntMax = static_cast<double>(std::numeric_limits<int>::max());
 const char* const kArmNames[kArmCount] = {"MTMR", "MTML", "PSM1", "PSM2"};
 const char* const kHalBackendNames[] = {"sim", "socketcan", "fpga", nullptr};
 const char* const kCanSlaveModeNames[] = {"position", "velocity", nullptr};
+const char* const kCanClockNames[] = {"monotonic", "sync", nullptr};
 const char* const kParadigmNames[] = {"telemanipulation", "supervised", "shared_vf", "shared_mapping", nullptr};
 
 // ---------------------------------------------------------------------------------------------
@@ -166,6 +167,10 @@ const ConfigKey kKeys[] = {
                0.05, 0.9, "", "How long read() waits for the feedback PDOs after SYNC, as a fraction of the period."),
     int_key("/hal/socketcan/startup_timeout_ms", BIND(int, hal.socketcan.startup_timeout_ms), "2000", 10, 60000,
             "ms", "Start-up: how long to wait for boot-up, SDO answers and drive state changes."),
+    enum_key("/hal/socketcan/clock", BIND(CanClockSource, hal.socketcan.clock), kCanClockNames, "\"monotonic\"",
+             "Loop clock: the wall clock (real time) or the SYNC count (lockstep with the drives, for emulators)."),
+    int_key("/hal/socketcan/sync_read_timeout_ms", BIND(int, hal.socketcan.sync_read_timeout_ms), "1000", 1, 60000,
+            "ms", "With the sync clock: how long read() waits for the feedback PDOs (wall time)."),
     CAN_ARM_ROWS(0, "MTMR", "\"vcan0\"", "1", kCanMtmCounts, kCanMtmVelocity, "[1, 1.6, 1, 0.16, 0.05, 0.05, 0.012, 0.012]"),
     CAN_ARM_ROWS(1, "MTML", "\"vcan1\"", "11", kCanMtmCounts, kCanMtmVelocity, "[1, 1.6, 1, 0.16, 0.05, 0.05, 0.012, 0.012]"),
     CAN_ARM_ROWS(2, "PSM1", "\"vcan0\"", "21", kCanPsmCounts, kCanPsmVelocity, "[1.8, 1.8, 5, 0.16, 0.16, 0.16, 0.16, 0.16]"),

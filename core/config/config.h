@@ -50,6 +50,9 @@ const char* hal_backend_name(HalBackend backend);
 // /hal/socketcan/...: the CAN drives (hal/socketcan/socketcan_backend.h turns it into the
 // backend's own configuration). Per-axis arrays hold HAL_MAX_AXES entries; a PSM uses 7.
 enum class CanSlaveMode : int32_t { kPosition = 0, kVelocity = 1 };  // CSP or CSV for the PSMs
+// The backend's clock: the wall clock (CLOCK_MONOTONIC, real time), or the drives' SYNC count
+// (lockstep: one period per SYNC, as fast as the drives answer; for emulation on slow CPUs).
+enum class CanClockSource : int32_t { kMonotonic = 0, kSync = 1 };
 constexpr int kCanInterfaceLength = 16;  // IFNAMSIZ
 
 struct CanArmConfig {
@@ -69,6 +72,8 @@ struct SocketCanConfig {
   int pdo_timeout_periods = 3;
   double read_deadline_fraction = 0.5;
   int startup_timeout_ms = 2000;
+  CanClockSource clock = CanClockSource::kMonotonic;
+  int sync_read_timeout_ms = 1000;
   CanArmConfig arms[4] = {
       {"vcan0", 1, {1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6}, {5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 1e-3},
        {1.0, 1.6, 1.0, 0.16, 0.05, 0.05, 0.012, 0.012}, 1e-4},

@@ -70,6 +70,8 @@ bool can_backend_config_from(const Config& config, CanBackendConfig* out, std::s
   c.pdo_timeout_periods = s.pdo_timeout_periods;
   c.read_deadline_fraction = s.read_deadline_fraction;
   c.startup_timeout_ms = s.startup_timeout_ms;
+  c.clock = s.clock;
+  c.sync_read_timeout_ms = s.sync_read_timeout_ms;
   c.io_node = s.io_node;
   c.trocar_node[0] = s.trocar_node[0];
   c.trocar_node[1] = s.trocar_node[1];
@@ -719,9 +721,10 @@ class CanBackend {
     }
     ++stats.syncs;
     sync_ns = now();
-    const int64_t wait_ns = config.read_wait_ns > 0
-                                ? config.read_wait_ns
-                                : static_cast<int64_t>(config.read_deadline_fraction * static_cast<double>(period_ns));
+    const int64_t wait_ns = config.read_wait_ns > 0                   ? config.read_wait_ns
+                            : config.clock == CanClockSource::kSync ? config.sync_read_timeout_ms * int64_t{1000000}
+                                                                     : static_cast<int64_t>(config.read_deadline_fraction *
+                                                                                            static_cast<double>(period_ns));
     const int64_t wall_start = monotonic_ns(nullptr);
     for (;;) {
       drain(/*late=*/false);
@@ -867,6 +870,15 @@ class CanBackend {
   }
 };
 
+namespace {
+// The drives' time: one period per SYNC sent, the first SYNC at 0.
+int64_t sync_clock_now(void* context) {
+  const CanBackend* b = static_cast<const CanBackend*>(context);
+  return b->stats.syncs > 0 ? static_cast<int64_t>(b->stats.syncs - 1) * b->period_ns : 0;
+}
+void sync_clock_sleep_until(void*, int64_t) {}
+}  // namespace
+
 CanBackend* can_backend_create(const CanBackendConfig& config, const int* bus_fds, const CanClock* clock,
                                hal_error* error) {
   std::string text;
@@ -886,6 +898,10 @@ CanBackend* can_backend_create(const CanBackendConfig& config, const int* bus_fd
   for (int i = 0; i < config.bus_count; ++i) b->fds[i] = bus_fds[i];
   if (clock && clock->now_ns) {
     b->clock = *clock;
+  } else if (config.clock == CanClockSource::kSync) {
+    b->clock.context = b;
+    b->clock.now_ns = sync_clock_now;
+    b->clock.sleep_until = sync_clock_sleep_until;
   } else {
     b->clock.now_ns = monotonic_ns;
     b->clock.sleep_until = monotonic_sleep_until;

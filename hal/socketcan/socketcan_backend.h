@@ -73,6 +73,8 @@ struct CanBackendConfig {
   int pdo_timeout_periods = 3;
   double read_deadline_fraction = 0.5;
   int64_t read_wait_ns = 0;        // > 0: wait this long instead (tests on a loaded host)
+  CanClockSource clock = CanClockSource::kMonotonic;
+  int sync_read_timeout_ms = 1000; // sync clock: read()'s wait, wall time
   int startup_timeout_ms = 2000;
   char source_file[kConfigPathLength] = {};  // for messages
 };
@@ -108,7 +110,8 @@ void compute_bus_loads(const CanBackendConfig& config, BusLoad out[kMaxBuses]);
 // bus over kMaxBusLoad.
 bool check_bus_loads(const CanBackendConfig& config, std::string* error);
 
-// The clock the backend runs on: CLOCK_MONOTONIC by default; tests give their own.
+// The clock the backend runs on: CLOCK_MONOTONIC by default, the SYNC count (period per SYNC
+// sent, sleep_until returns at once) with CanClockSource::kSync; tests give their own.
 struct CanClock {
   void* context = nullptr;
   int64_t (*now_ns)(void* context) = nullptr;

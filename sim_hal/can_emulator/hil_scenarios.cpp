@@ -63,7 +63,7 @@ bool hil_scenario_from_name(const char* name, HilScenario* out) {
   return false;
 }
 
-int64_t hil_scenario_duration_ns(HilScenario s) { return s == HilScenario::kStitch ? 9600 * kMs : 3000 * kMs; }
+int64_t hil_scenario_duration_ns(HilScenario s) { return s == HilScenario::kStitch ? 7600 * kMs : 3000 * kMs; }
 
 bool hil_scenario_prepare(HilScenario scenario, const Config& config, SimBackend& sim, std::string* error) {
   ScriptedOperator& op = sim.scripted_operator();
@@ -88,7 +88,7 @@ bool hil_scenario_prepare(HilScenario scenario, const Config& config, SimBackend
     t = squeeze(op, Hand::kRight, t);
     t = squeeze(op, Hand::kRight, t);
     op.press(Pedal::kCoag, t);
-    op.release(Pedal::kCoag, 9500 * kMs);
+    op.release(Pedal::kCoag, 7500 * kMs);
     return true;
   }
   *error = "unknown scenario";

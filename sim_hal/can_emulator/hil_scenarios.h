@@ -7,7 +7,7 @@
 //                     the hand moves the handle 3 cm, -2 cm, 1 cm in 1 s from 0.5 s; 3 s.
 //   stitch            PSM1 placed at the insertion start of the phantom's marks; "RL", coag
 //                     (the controller takes the stitch at the marks), "RR", coag: the supervised
-//                     paradigm drives the needle; coag up at 9.5 s; 9.6 s.
+//                     paradigm drives the needle; coag up at 7.5 s; 7.6 s.
 #pragma once
 
 #include <cstdint>

@@ -1,0 +1,168 @@
+#!/usr/bin/env python3
+"""Checks the results of a HIL run (tools/hil.sh): each scenario's trajectory on the bus against
+the same scenario on the simulated HAL, each fault ending in the safe state within one period,
+and the candump capture decoded with the DBC (cantools) against what the controller logged.
+
+  check_hil.py OUT_DIR REF_DIR DBC CONFIG.json
+
+OUT_DIR holds cases.txt ("NAME SCENARIO FAULT|- EXPECT_FAULT(0|1)" per line) and, per case,
+NAME.ctl.csv (controller), NAME.emu.csv (emulator), NAME.rc, NAME.out and optionally
+NAME.candump. Prints one line per check and "HIL: N passed, N failed"; exits non-zero on a
+failure.
+"""
+import csv
+import json
+import os
+import sys
+
+TOLERANCE = 1e-3  # rad or m: the bus quantises positions at 1e-6 rad / 1e-7 m, efforts at 1e-4 A
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def joint_columns():
+    return ["PSM1_q%d" % i for i in range(7)] + ["PSM2_q%d" % i for i in range(7)] + \
+           ["MTMR_q%d" % i for i in range(8)]
+
+
+def compare_trajectories(can_rows, ref_rows):
+    if len(can_rows) != len(ref_rows):
+        return False, "%d ticks on the bus, %d on the simulated HAL" % (len(can_rows), len(ref_rows))
+    worst, where = 0.0, ""
+    for k, (a, b) in enumerate(zip(can_rows, ref_rows)):
+        for c in joint_columns():
+            d = abs(float(a[c]) - float(b[c]))
+            if d > worst:
+                worst, where = d, "%s at tick %d" % (c, k)
+    moved = max(abs(float(r["PSM1_q0"]) - float(ref_rows[0]["PSM1_q0"])) for r in ref_rows)
+    ok = worst < TOLERANCE
+    return ok, "%d ticks, max |bus - sim| %.2e (%s), tolerance %.0e; PSM1 q0 moved %.4f rad" % (
+        len(can_rows), worst, where or "-", TOLERANCE, moved)
+
+
+def check_fault(ctl, emu):
+    first = next((int(r["tick"]) for r in ctl if int(r["hal_faults"]) != 0), None)
+    if first is None:
+        return False, "the backend reported no fault"
+    by_sync = {int(r["sync"]): r for r in emu}
+    # Tick k reads the answers to SYNC k+1 and writes the shutdown; the drives apply it at SYNC
+    # k+2, the first period after the fault was seen.
+    s = first + 2
+    if s not in by_sync:
+        return False, "the emulator logged no period %d" % s
+    if by_sync[s]["all_unpowered"] != "1":
+        return False, "fault seen at tick %d but the arms were powered in period %d" % (first, s)
+    if s - 1 in by_sync and s - 1 > 1 and by_sync[s - 1]["all_unpowered"] != "0":
+        return False, "the arms were already unpowered before the fault was seen (period %d)" % (s - 1)
+    later = [r for r in emu if int(r["sync"]) >= s]
+    if any(r["all_unpowered"] != "1" for r in later):
+        return False, "an arm was powered again after the fault"
+    return True, "fault seen at tick %d, every arm unpowered from the next period on (%d periods)" % (first, len(later))
+
+
+def check_candump(path, ctl, dbc, config):
+    import cantools
+    db = cantools.database.load_file(dbc)
+    can = config["hal"]["socketcan"]
+    psm1 = can["arms"]["PSM1"]["first_node"]
+    mtmr = can["arms"]["MTMR"]["first_node"]
+    bus_psm1 = can["arms"]["PSM1"]["interface"]
+    by_tick = {int(r["tick"]): r for r in ctl}
+    sync = 0
+    checked = mismatches = decoded = 0
+    first_bad = ""
+    with open(path) as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) != 3 or "#" not in parts[2]:
+                continue
+            iface, (ident, data) = parts[1], parts[2].split("#", 1)
+            frame_id, payload = int(ident, 16), bytes.fromhex(data)
+            try:
+                db.get_message_by_frame_id(frame_id)
+            except KeyError:
+                mismatches += 1
+                first_bad = first_bad or "frame 0x%03X is not in the DBC" % frame_id
+                continue
+            values = db.decode_message(frame_id, payload)
+            decoded += 1
+            if iface != bus_psm1:
+                continue
+            if frame_id == 0x080:
+                sync += 1
+                continue
+            tick = sync - 1
+            row = by_tick.get(tick)
+            if row is None:
+                continue
+            node = frame_id & 0x7F
+            function = frame_id & 0x780
+            expected = None
+            if function == 0x180 and psm1 <= node < psm1 + 7:
+                i = node - psm1
+                expected, got, tol = float(row["PSM1_q%d" % i]), values["position"], 1e-9
+            elif function == 0x200 and psm1 <= node < psm1 + 7 and row["safe"] == "0":
+                i = node - psm1
+                cpu = can["arms"]["PSM1"]["counts_per_unit"][i]
+                expected, got, tol = float(row["PSM1_cmd%d" % i]), values["target_position"], 0.5 / cpu + 1e-9
+            elif function == 0x180 and mtmr <= node < mtmr + 8:
+                i = node - mtmr
+                expected, got, tol = float(row["MTMR_q%d" % i]), values["position"], 1e-9
+            elif function == 0x200 and mtmr <= node < mtmr + 7 and row["safe"] == "0":
+                i = node - mtmr
+                a = can["arms"]["MTMR"]
+                lsb = a["current_lsb_A"] * a["torque_per_amp"][i]
+                expected, got, tol = float(row["MTMR_effort%d" % i]), values["target_effort"], 0.5 * lsb + 1e-9
+                if abs(expected) > 32767 * lsb:
+                    expected = None  # saturated by the drive's 16-bit current: not a decode check
+            if expected is None:
+                continue
+            checked += 1
+            if abs(got - expected) > tol:
+                mismatches += 1
+                first_bad = first_bad or "tick %d frame 0x%03X: decoded %.9g, controller %.9g" % (tick, frame_id, got, expected)
+    ok = mismatches == 0 and checked > 1000
+    return ok, "%d frames decoded with the DBC, %d PSM1/MTMR values compared with the controller's log, %d mismatches%s" % (
+        decoded, checked, mismatches, (": " + first_bad) if first_bad else "")
+
+
+def main():
+    out, ref, dbc, config_path = sys.argv[1:5]
+    config = json.load(open(config_path))
+    passed = failed = 0
+
+    def report(ok, name, detail):
+        nonlocal passed, failed
+        print("%s %s: %s" % ("ok  " if ok else "FAIL", name, detail))
+        if ok:
+            passed += 1
+        else:
+            failed += 1
+
+    cases = [l.split() for l in open(os.path.join(out, "cases.txt")) if l.strip()]
+    for name, scenario, fault, expect in cases:
+        base = os.path.join(out, name)
+        rc = open(base + ".rc").read().strip() if os.path.exists(base + ".rc") else "missing"
+        summary = open(base + ".out").read().strip().splitlines() if os.path.exists(base + ".out") else []
+        if rc != "0":
+            report(False, name, "controller exit %s: %s" % (rc, " / ".join(summary[-3:])))
+            continue
+        ctl = rows(base + ".ctl.csv")
+        if expect == "1":
+            ok, detail = check_fault(ctl, rows(base + ".emu.csv"))
+            report(ok, name, "%s [%s] %s" % (fault, summary[-1] if summary else "", detail))
+        else:
+            ok, detail = compare_trajectories(ctl, rows(os.path.join(ref, scenario + ".csv")))
+            report(ok, name, detail)
+        if os.path.exists(base + ".candump"):
+            ok, detail = check_candump(base + ".candump", ctl, dbc, config)
+            report(ok, name + " candump", detail)
+    print("HIL: %d passed, %d failed" % (passed, failed))
+    return 0 if failed == 0 and passed > 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
