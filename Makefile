@@ -2,7 +2,8 @@
 #
 #   make            build everything into build/
 #   make run        the main job on the simulated HAL (installs missing dependencies first)
-#   make test       every test binary, ending with "N passed, N failed"
+#   make test       every test binary (and the HIL run when QEMU is there), ending with "N passed, N failed"
+#   make hil        hardware in the loop: controller and drive emulator on vcan (QEMU guest if needed)
 #   make bench      the benchmarks; figures go to build/bench/*.json
 #   make deps       install the Debian packages the project needs
 #   make clean      remove build/
@@ -100,7 +101,7 @@ run: check-deps
 	$(SUTURE) demo --config config/default.json
 
 test: check-deps
-	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS)
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS) $(HIL_CONTROLLER)
 	@tools/run_tests.sh $(BUILD)
 
 bench: check-deps

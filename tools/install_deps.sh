@@ -10,6 +10,7 @@ DEBIAN_PACKAGES=(
   liblcm-dev liblcm-bin liblcm-java libglib2.0-dev
   nlohmann-json3-dev libgtest-dev libbenchmark-dev
   can-utils default-jdk-headless
+  qemu-system-x86 busybox-static cpio
 )
 echo "suture: installing Debian packages: ${DEBIAN_PACKAGES[*]}"
 export DEBIAN_FRONTEND=noninteractive
@@ -18,3 +19,6 @@ as_root apt-get install -y -q --no-install-recommends "${DEBIAN_PACKAGES[@]}"
 
 # The Python LCM module: the interop test and the host tools decode messages with it.
 "$(dirname "$0")/install_lcm_python.sh" || echo "suture: warning: Python lcm module not installed; the Python interop test will say it skipped"
+
+# cantools decodes the HIL's candump capture with the DBC (make hil, make test).
+python3 -m pip install -q cantools || echo "suture: warning: cantools not installed; the HIL run will say it skipped"

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test binary under BUILD/test and ends with one line "N passed, N failed"
 # (tests counted across binaries; a binary that crashes or prints no summary counts as failed).
+# The HIL run on vcan (tools/hil.sh) counts as one test, or says why it is skipped.
 set -uo pipefail
 build=${1:-build}
 passed=0
@@ -31,6 +32,23 @@ for bin in "$build"/test/test_*; do
     echo "ok   $name ($p tests)"
   fi
 done
+# Hardware in the loop on vcan (tools/hil.sh), counted as one more test when it can run.
+if [ -x tools/hil.sh ] && [ -x "$build/hil/hil_controller" ]; then
+  log="$logdir/hil.log"
+  tools/hil.sh "$build" >"$log" 2>&1
+  status=$?
+  if [ "$status" -eq 0 ]; then
+    passed=$((passed + 1))
+    echo "ok   hil ($(tail -n 1 "$log"))"
+  elif [ "$status" -eq 77 ]; then
+    echo "skip hil: $(tail -n 1 "$log")"
+  else
+    failed=$((failed + 1))
+    failed_names+=("hil")
+    echo "FAIL hil (exit $status): see $log"
+    grep -E '^FAIL|^hil:' "$log" | head -n 20
+  fi
+fi
 if [ ${#failed_names[@]} -gt 0 ]; then
   echo "failed binaries: ${failed_names[*]}"
 fi

@@ -209,7 +209,12 @@ void compute_bus_loads(const CanBackendConfig& c, BusLoad out[kMaxBuses]) {
   const double heartbeats_per_period = (1000.0 / c.heartbeat_period_ms) / c.rate_hz;
   auto add = [&](int bus, int length, double per_period) {
     out[bus].bits_per_period += per_period * worst_case_frame_bits(length);
-    if (per_period >= 1.0) out[bus].frames_per_period += static_cast<int>(per_period);
+    if (per_period >= 1.0) {
+      out[bus].frames_per_period += static_cast<int>(per_period);
+      out[bus].cyclic_bits += per_period * worst_case_frame_bits(length);
+    } else {
+      out[bus].event_bits_per_s += per_period * c.rate_hz * worst_case_frame_bits(length);
+    }
   };
   for (int b = 0; b < c.bus_count; ++b) add(b, 0, 1.0);  // SYNC
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
@@ -229,7 +234,10 @@ void compute_bus_loads(const CanBackendConfig& c, BusLoad out[kMaxBuses]) {
     add(c.arms[psm[k]].bus, 4, 1.0);
     add(c.arms[psm[k]].bus, 1, heartbeats_per_period);
   }
-  for (int b = 0; b < c.bus_count; ++b) out[b].load = out[b].bits_per_period * c.rate_hz / c.bitrate_bps;
+  for (int b = 0; b < c.bus_count; ++b) {
+    out[b].load = out[b].bits_per_period * c.rate_hz / c.bitrate_bps;
+    out[b].max_rate_hz = (kMaxBusLoad * c.bitrate_bps - out[b].event_bits_per_s) / out[b].cyclic_bits;
+  }
 }
 
 bool check_bus_loads(const CanBackendConfig& c, std::string* error) {
@@ -248,7 +256,7 @@ bool check_bus_loads(const CanBackendConfig& c, std::string* error) {
                   "%s) is over the %.0f %% limit: put an arm on another bus or lower /loop/rate_hz (at most %.0f Hz here)",
                   c.bus_interface[b], 100.0 * loads[b].load, loads[b].frames_per_period, loads[b].bits_per_period,
                   c.rate_hz, c.bitrate_bps / 1000.0, members.c_str(), 100.0 * kMaxBusLoad,
-                  std::floor(kMaxBusLoad * c.bitrate_bps / loads[b].bits_per_period));
+                  std::floor(loads[b].max_rate_hz));
     *error = text;
     return false;
   }
@@ -314,6 +322,10 @@ class CanBackend {
   can_frame rx[kRxCapacity];
 
   int64_t now() { return clock.now_ns(clock.context); }
+  // Heartbeats are produced on the nodes' own timers: wall time, also with the sync clock
+  // (whose periods may pass faster or slower than real ones). A test's clock stands in for both.
+  bool injected_clock = false;
+  int64_t heartbeat_now() { return injected_clock ? now() : monotonic_ns(nullptr); }
 
   void describe_node(int bus, int node, char* out, size_t size) const {
     const NodeRef& ref = table.nodes[bus][node];
@@ -477,7 +489,7 @@ class CanBackend {
           protocol_error(bus, f, "heartbeat of the wrong length");
           return;
         }
-        link.last_heartbeat_ns = now();
+        link.last_heartbeat_ns = heartbeat_now();
         if (state == kNmtBootUp) link.boot_seen = true;
         if (running && state != kNmtOperational) {
           raise(HAL_FAULT_COMMUNICATION, "%s: left operational (heartbeat says %s)", who, nmt_state_name(state));
@@ -692,7 +704,7 @@ class CanBackend {
       std::snprintf(error->message, sizeof error->message, "socketcan: start-up: %s", message);
       return false;
     }
-    const int64_t t = now();
+    const int64_t t = heartbeat_now();
     for (int b = 0; b < config.bus_count; ++b) {
       for (int n = 1; n <= kMaxNode; ++n) nodes[b][n].last_heartbeat_ns = t;
     }
@@ -728,7 +740,8 @@ class CanBackend {
     const int64_t wall_start = monotonic_ns(nullptr);
     for (;;) {
       drain(/*late=*/false);
-      if (fresh_count >= expected_fresh) break;
+      // Latched: the output is the safe state whatever comes, so nobody waits for feedback.
+      if (fresh_count >= expected_fresh || fault_latched) break;
       const int64_t left = wait_ns - (monotonic_ns(nullptr) - wall_start);
       if (left <= 0 || wait_readable(fds, config.bus_count, left) <= 0) {
         drain(false);
@@ -736,7 +749,7 @@ class CanBackend {
       }
     }
 
-    const int64_t t = now();
+    const int64_t t = heartbeat_now();
     char who[96];
     std::memset(in, 0, sizeof *in);
     in->sequence = ++sequence;
@@ -898,6 +911,7 @@ CanBackend* can_backend_create(const CanBackendConfig& config, const int* bus_fd
   for (int i = 0; i < config.bus_count; ++i) b->fds[i] = bus_fds[i];
   if (clock && clock->now_ns) {
     b->clock = *clock;
+    b->injected_clock = true;
   } else if (config.clock == CanClockSource::kSync) {
     b->clock.context = b;
     b->clock.now_ns = sync_clock_now;
@@ -929,6 +943,16 @@ CanBackend* can_backend_create(const CanBackendConfig& config, const int* bus_fd
 }
 
 CanBackend* can_backend_open(const CanBackendConfig& config, hal_error* error) {
+  {  // Refuse a bad plan before touching a bus.
+    NodeTable table;
+    std::string text;
+    if (!build_node_table(config, &table, &text) || !check_bus_loads(config, &text)) {
+      const std::string full =
+          std::string("socketcan: ") + config.source_file + (config.source_file[0] ? ": " : "") + text;
+      copy_text(error->message, full.c_str());
+      return nullptr;
+    }
+  }
   int fds[kMaxBuses] = {-1, -1, -1, -1};
   for (int i = 0; i < config.bus_count; ++i) {
     std::string text;

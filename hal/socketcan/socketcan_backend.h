@@ -26,6 +26,13 @@
 // every drive whatever it is given, so the amplifiers are off from the next SYNC, within one
 // period. The latch holds until close.
 //
+// Clock (/hal/socketcan/clock): "monotonic" runs the loop on CLOCK_MONOTONIC with read()'s
+// deadline inside the period (a controller box); "sync" makes the SYNC count the time (one
+// period per SYNC, sleep_until returns at once, read() waits up to sync_read_timeout_ms), so
+// the loop runs in lockstep with the drives as fast as they answer (the emulated drives under
+// QEMU's software CPU, where 200 Hz real time is out of reach). The heartbeat consumer always
+// uses wall time: the nodes produce heartbeats on their own timers.
+//
 // read, write, now_ns, sleep_until and faults make no allocation.
 #pragma once
 
@@ -104,6 +111,9 @@ struct BusLoad {
   int frames_per_period = 0;
   double bits_per_period = 0.0;   // cyclic frames, plus heartbeats averaged over the period
   double load = 0.0;              // bits per second / bit rate
+  double cyclic_bits = 0.0;       // the frames of every period
+  double event_bits_per_s = 0.0;  // heartbeats
+  double max_rate_hz = 0.0;       // the rate at which the load would be kMaxBusLoad
 };
 void compute_bus_loads(const CanBackendConfig& config, BusLoad out[kMaxBuses]);
 // false with the message "bus vcan0: planned load 77.4 % (...) is over 70 %..." for the first

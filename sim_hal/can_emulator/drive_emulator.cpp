@@ -424,6 +424,7 @@ void DriveEmulator::on_all_synced() {
   sim_->read(&sample_);
   apply_due_faults();
   send_feedback();
+  if (step_hook_) step_hook_(step_hook_context_, *this);
 }
 
 void DriveEmulator::send_feedback() {

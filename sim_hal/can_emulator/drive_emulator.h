@@ -82,6 +82,11 @@ class DriveEmulator {
   // scaling). false with *error on a configuration whose nodes clash.
   bool init(const can::CanBackendConfig& config, SimBackend* sim, const EmulatorClock* clock, std::string* error);
   bool add_fault(const EmulatorFault& fault, std::string* error);
+  // Called after every answered SYNC (the simulation stepped and sampled), e.g. to log it.
+  void set_step_hook(void (*hook)(void* context, const DriveEmulator& emulator), void* context) {
+    step_hook_ = hook;
+    step_hook_context_ = context;
+  }
 
   // Handles every frame waiting on the buses (fds in bus order) and sends the heartbeats due.
   // Returns the number of frames handled. Never blocks except for an injected delay.
@@ -160,6 +165,8 @@ class DriveEmulator {
   int tx_count_[can::kMaxBuses] = {};
   can_frame rx_[256];
   bool controller_seen_ = false;
+  void (*step_hook_)(void*, const DriveEmulator&) = nullptr;
+  void* step_hook_context_ = nullptr;
 };
 
 }  // namespace suture::sim

@@ -30,6 +30,21 @@ const char kUsage[] =
     "  --ready-file    created once the sockets are bound (a script waits for it)\n";
 
 volatile bool g_stop = false;
+
+void log_step(void* context, const DriveEmulator& emulator) {
+  FILE* log = static_cast<FILE*>(context);
+  const hal_output_frame& applied = emulator.applied();
+  bool unpowered = true;
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) unpowered = unpowered && applied.arm[a].mode == HAL_MODE_DISABLED;
+  const SimBackend& sim = const_cast<DriveEmulator&>(emulator).sim();
+  std::fprintf(log, "%llu,%.6f,%d", static_cast<unsigned long long>(emulator.syncs()), sim.now_ns() * 1e-9,
+               emulator.syncs() > 1 && unpowered ? 1 : 0);
+  for (int a : {HAL_ARM_PSM1, HAL_ARM_PSM2}) {
+    for (int i = 0; i < 7; ++i) std::fprintf(log, ",%.9g", sim.arm(a).position()[i]);
+  }
+  for (int i = 0; i < 8; ++i) std::fprintf(log, ",%.9g", sim.arm(HAL_ARM_MTMR).position()[i]);
+  std::fprintf(log, "\n");
+}
 void on_signal(int) { g_stop = true; }
 
 }  // namespace
@@ -130,6 +145,7 @@ int can_emulator_command(int argc, char** argv) {
     }
     for (int i = 0; i < 8; ++i) std::fprintf(log, ",MTMR_q%d", i);
     std::fprintf(log, "\n");
+    emulator.set_step_hook(log_step, log);
   }
   if (ready_path) {
     FILE* ready = std::fopen(ready_path, "w");
@@ -139,7 +155,6 @@ int can_emulator_command(int argc, char** argv) {
   signal(SIGTERM, on_signal);
   std::fprintf(stderr, "suture can-emulator: %d bus(es), %s, serving\n", can_config.bus_count,
                scenario_name ? scenario_name : "no scenario");
-  uint64_t logged = 0;
   int64_t last_frame = 0;
   bool started = false;
   const int64_t idle_ns = idle_ms * 1000000;
@@ -152,19 +167,6 @@ int can_emulator_command(int argc, char** argv) {
     if (handled > 0) {
       last_frame = t;
       started = true;
-    }
-    if (log && emulator.syncs() > logged) {
-      logged = emulator.syncs();
-      const hal_output_frame& applied = emulator.applied();
-      bool unpowered = true;
-      for (int a = 0; a < HAL_ARM_COUNT; ++a) unpowered = unpowered && applied.arm[a].mode == HAL_MODE_DISABLED;
-      std::fprintf(log, "%llu,%.6f,%d", static_cast<unsigned long long>(logged), sim->now_ns() * 1e-9,
-                   logged > 1 && unpowered ? 1 : 0);
-      for (int a : {HAL_ARM_PSM1, HAL_ARM_PSM2}) {
-        for (int i = 0; i < 7; ++i) std::fprintf(log, ",%.9g", sim->arm(a).position()[i]);
-      }
-      for (int i = 0; i < 8; ++i) std::fprintf(log, ",%.9g", sim->arm(HAL_ARM_MTMR).position()[i]);
-      std::fprintf(log, "\n");
     }
     if (started && idle_ns > 0 && t - last_frame > idle_ns) break;
   }

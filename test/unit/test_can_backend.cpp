@@ -353,6 +353,7 @@ TEST(CanBackend, AnUnexpectedFrameIsCountedNotAppliedAndStopsTheRobot) {
       << report.last_message;
   EXPECT_NEAR(loop.last_input().arm[HAL_ARM_PSM1].position[0], before, 1e-3);
   loop.step();
+  settle(rig);
   EXPECT_TRUE(every_arm_disabled(rig.emulator.applied()));
 }
 
@@ -490,4 +491,76 @@ TEST(CanBackend, TelemanipulationOverTheBusFollowsTheSimulatedHal) {
   EXPECT_GT(moved, 0.01);  // the slave did follow the master
   EXPECT_LT(worst_psm, 1e-3);
   EXPECT_LT(worst_mtm, 1e-3);
+}
+
+// ---- the sync clock and the velocity-mode slaves ----
+
+namespace {
+
+struct VelocityController {
+  double velocity = 0.1;  // rad/s on PSM1 joint 0
+};
+bool velocity_tick(void* context, const hal_input_frame&, hal_output_frame& out) {
+  const VelocityController& c = *static_cast<VelocityController*>(context);
+  for (int a = 0; a < HAL_ARM_COUNT; ++a) {
+    hal_arm_output& o = out.arm[a];
+    o.amplifier_enable = 1;
+    o.mode = (a == HAL_ARM_MTMR || a == HAL_ARM_MTML) ? HAL_MODE_EFFORT : HAL_MODE_VELOCITY;
+    for (int i = 0; i < HAL_MAX_AXES; ++i) {
+      o.effort[i] = 0.0;
+      o.velocity[i] = 0.0;
+    }
+  }
+  out.arm[HAL_ARM_PSM1].velocity[0] = c.velocity;
+  return true;
+}
+
+}  // namespace
+
+TEST(CanBackend, VelocityModeSlavesOnTheSyncClockMoveAsOnTheSimulatedHal) {
+  // Reference: the same controller on the simulated HAL.
+  const Config config = hil_config(false);
+  std::unique_ptr<SimBackend> sim(open_sim(config));
+  ASSERT_TRUE(sim);
+  VelocityController vc;
+  LoopSettings settings;
+  settings.rate_hz = config.loop.rate_hz;
+  LoopCallbacks callbacks;
+  callbacks.context = &vc;
+  callbacks.controller = velocity_tick;
+  ControlLoop reference;
+  ASSERT_TRUE(reference.start(hal_handle{&sim_hal_methods, sim::as_hal_backend(sim.get())}, settings, callbacks));
+  reference.run(200);
+
+  CanRig rig;
+  rig.can.slave_mode = rig.emulator_can.slave_mode = CanSlaveMode::kVelocity;
+  rig.can.clock = CanClockSource::kSync;
+  // The rig gives its fake clock; open the backend on the sync clock instead.
+  rig.sim = open_sim(rig.config);
+  std::string text;
+  ASSERT_TRUE(rig.emulator.init(rig.emulator_can, rig.sim, nullptr, &text)) << text;
+  for (int b = 0; b < 2; ++b) {
+    int sv[2];
+    ASSERT_EQ(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
+    const int size = 1 << 20;
+    for (int s : sv) setsockopt(s, SOL_SOCKET, SO_SNDBUF, &size, sizeof size);
+    rig.backend_fd[b] = sv[0];
+    rig.emulator_fd[b] = sv[1];
+  }
+  rig.thread = std::thread([&rig] { rig.emulator.run(rig.emulator_fd, &rig.stop, 0); });
+  rig.backend = can_backend_create(rig.can, rig.backend_fd, nullptr, &rig.error);
+  ASSERT_NE(rig.backend, nullptr) << rig.error.message;
+  ControlLoop loop;
+  ASSERT_TRUE(loop.start(rig.handle(), settings, callbacks));
+  loop.run(200);
+  hal_fault_report report{};
+  socketcan_hal_methods.faults(as_hal_backend(rig.backend), &report);
+  EXPECT_EQ(loop.faults(), 0u) << report.last_message;
+  EXPECT_EQ(loop.statistics().overruns, 0u);
+  // The drives' time: tick k read the answers to SYNC k + 1, sampled at k periods.
+  EXPECT_EQ(loop.last_input().timestamp_ns, 199 * 5000000);
+  const double q_ref = reference.last_input().arm[HAL_ARM_PSM1].position[0];
+  const double q_can = loop.last_input().arm[HAL_ARM_PSM1].position[0];
+  EXPECT_NEAR(q_ref, 0.1 * 199 * 0.005, 0.02);  // the servo follows v t
+  EXPECT_NEAR(q_can, q_ref, 1e-4);
 }
