@@ -564,3 +564,51 @@ TEST(CanBackend, VelocityModeSlavesOnTheSyncClockMoveAsOnTheSimulatedHal) {
   EXPECT_NEAR(q_ref, 0.1 * 199 * 0.005, 0.02);  // the servo follows v t
   EXPECT_NEAR(q_can, q_ref, 1e-4);
 }
+
+TEST(CanBackend, AnswersLateButInsideTheSynchronousWindowAreWaitedFor) {
+  CanRig rig;
+  ASSERT_TRUE(rig.open({"delay:all@10+10=1000"})) << rig.error.message;  // 1 ms < the 2.5 ms window
+  HoldController hold;
+  ControlLoop loop;
+  LoopSettings settings;
+  settings.rate_hz = rig.config.loop.rate_hz;
+  LoopCallbacks callbacks;
+  callbacks.context = &hold;
+  callbacks.controller = hold_tick;
+  ASSERT_TRUE(loop.start(rig.handle(), settings, callbacks));
+  loop.run(30);
+  hal_fault_report report{};
+  socketcan_hal_methods.faults(as_hal_backend(rig.backend), &report);
+  EXPECT_EQ(report.latched, 0u) << report.last_message;
+  EXPECT_EQ(loop.faults(), 0u);
+  EXPECT_EQ(can_backend_stats(rig.backend).stale_axes, 0u);
+  settle(rig);
+  EXPECT_TRUE(every_arm_powered(rig.emulator.applied()));
+}
+
+TEST(CanEmulator, FaultTextsAreCheckedAndNamed) {
+  const Config config = hil_config(false);
+  CanBackendConfig can;
+  std::string error;
+  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  EmulatorFault f;
+  ASSERT_TRUE(sim::parse_emulator_fault("emcy:PSM1.2@400", can, &f, &error)) << error;
+  EXPECT_EQ(f.kind, sim::EmulatorFaultKind::kEmcy);
+  EXPECT_EQ(f.node, 23);
+  EXPECT_EQ(f.at_sync, 400u);
+  ASSERT_TRUE(sim::parse_emulator_fault("delay:all@50+5=3000", can, &f, &error)) << error;
+  EXPECT_EQ(f.duration_syncs, 5u);
+  EXPECT_EQ(f.delay_us, 3000);
+  ASSERT_TRUE(sim::parse_emulator_fault("bus_off:vcan1@3", can, &f, &error)) << error;
+  EXPECT_EQ(f.bus, 1);
+  EXPECT_FALSE(sim::parse_emulator_fault("melt:PSM1.2@4", can, &f, &error));
+  EXPECT_NE(error.find("unknown kind 'melt'"), std::string::npos) << error;
+  EXPECT_FALSE(sim::parse_emulator_fault("emcy:PSM1.9@4", can, &f, &error));
+  EXPECT_NE(error.find("target 'PSM1.9' is not a configured axis"), std::string::npos) << error;
+  EXPECT_FALSE(sim::parse_emulator_fault("emcy:IO@4", can, &f, &error));
+  EXPECT_NE(error.find("emcy needs a drive (ARM.AXIS)"), std::string::npos) << error;
+  EXPECT_FALSE(sim::parse_emulator_fault("bus_off:can9@4", can, &f, &error));
+  EXPECT_NE(error.find("'can9' is not one of the configured buses"), std::string::npos) << error;
+  EXPECT_FALSE(sim::parse_emulator_fault("drop:all", can, &f, &error));
+  EXPECT_NE(error.find("malformed"), std::string::npos) << error;
+}
