@@ -10,11 +10,13 @@
 // The log has one CSV row per tick: the input it read (PSM1, PSM2, MTMR joints), what it
 // commanded (MTMR efforts, PSM1 positions), the FSM state, and the backend's latched faults.
 // Exit 0: the scenario ran without a fault (stitch: the needle came through); with
-// --expect-fault, a fault was reported and every arm was commanded safe from that tick on.
+// --expect-fault, a fault was reported (the run goes on past --ticks, up to 10 s of wall time,
+// until one is) and every arm was commanded safe from that tick on.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 
 #include "app/backends.h"
@@ -200,6 +202,18 @@ int main(int argc, char** argv) {
   const uint64_t n = ticks > 0 ? static_cast<uint64_t>(ticks)
                                : static_cast<uint64_t>(sim::hil_scenario_duration_ns(scenario) * config.loop.rate_hz / 1e9);
   loop.run(n);
+  // A fault that takes wall time to show (a heartbeat timeout) while the sync clock races ahead:
+  // keep going, up to 10 s, until it does.
+  if (expect_fault) {
+    timespec t0, t;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (;;) {
+      clock_gettime(CLOCK_MONOTONIC, &t);
+      if (run.first_fault_tick >= 0 || (t.tv_sec - t0.tv_sec) + 1e-9 * (t.tv_nsec - t0.tv_nsec) > 10.0) break;
+      loop.step();
+    }
+    loop.run(5);  // and a few periods in the safe state
+  }
   const LoopStatistics& s = loop.statistics();
   std::printf("hil_controller: %s on %s, %llu ticks at %.0f Hz, %llu overruns, worst tick %.0f us, fsm %s\n",
               scenario_name, hal_backend_name(config.hal.backend), static_cast<unsigned long long>(s.ticks),
