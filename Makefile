@@ -2,7 +2,8 @@
 #
 #   make            build everything into build/
 #   make run        the main job: the simulated user study (out/study/; installs what it needs first)
-#   make test       every test binary, ending with "N passed, N failed"
+#   make test       every test binary (and the HIL run when QEMU is there), ending with "N passed, N failed"
+#   make hil        hardware in the loop: controller and drive emulator on vcan (QEMU guest if needed)
 #   make bench      the benchmarks; figures go to build/bench/*.json
 #   make deps       install the Debian packages the project needs
 #   make clean      remove build/
@@ -101,7 +102,7 @@ run: check-deps
 	@tools/plot_study.sh out/study
 
 test: check-deps
-	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS)
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS) $(HIL_CONTROLLER)
 	@tools/run_tests.sh $(BUILD)
 
 bench: check-deps
@@ -150,3 +151,16 @@ $(BUILD)/benchbin/%: $(BUILD)/obj/test/bench/%.cpp.o $(call obj_of,$(SUPPORT_SRC
 	$(Q)$(CXX) $(LDSAN) -o $@ $< $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS) $(BENCH_LDLIBS)
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)
+
+# Hardware in the loop on vcan: the controller program of the scenarios (test/hil/) and the run
+# in a QEMU guest with Debian's kernel (tools/hil.sh; docs/can.md).
+HIL_CONTROLLER := $(BUILD)/hil/hil_controller
+$(HIL_CONTROLLER): $(BUILD)/obj/test/hil/hil_controller.cpp.o $(LIBS_ALL)
+	@mkdir -p $(dir $@)
+	@echo "LINK $@"
+	$(Q)$(CXX) $(LDSAN) -o $@ $< $(LIBS_ALL) $(PKG_LIBS) $(LDLIBS)
+
+.PHONY: hil
+hil: check-deps
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(HIL_CONTROLLER)
+	@tools/hil.sh $(BUILD)

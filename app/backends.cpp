@@ -1,6 +1,7 @@
 #include "app/backends.h"
 
 #include "hal/fpga/fpga_backend.h"
+#include "hal/socketcan/socketcan_backend.h"
 #include "sim_hal/sim_backend.h"
 
 namespace suture::app {
@@ -13,8 +14,8 @@ struct BackendEntry {
 
 const BackendEntry kBackends[] = {
     {HalBackend::kSim, &sim_hal_methods},
-    {HalBackend::kSocketCan, nullptr},
     {HalBackend::kFpga, &fpga_hal_methods},
+    {HalBackend::kSocketCan, &socketcan_hal_methods},
 };
 
 }  // namespace
@@ -52,6 +53,14 @@ bool open_backend(const Config& config, OpenedBackend* out, std::string* error) 
         return false;
       }
       out->typed = fpga::fpga_backend(backend);
+    } else if (entry.id == HalBackend::kSocketCan) {
+      static can::CanBackendConfig can_config;
+      if (!can::can_backend_config_from(config, &can_config, error)) return false;
+      if (entry.methods->open(&can_config, &backend, &hal_err) != 0) {
+        *error = hal_err.message;
+        return false;
+      }
+      out->typed = can::can_backend(backend);
     }
     out->handle = hal_handle{entry.methods, backend};
     return true;

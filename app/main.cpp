@@ -4,6 +4,7 @@
 
 #include "app/commands.h"
 #include "sim_hal/fpga_emulator/emulator_command.h"
+#include "sim_hal/can_emulator/emulator_command.h"
 
 namespace {
 
@@ -23,6 +24,7 @@ constexpr Subcommand kSubcommands[] = {
     {"slave", suture::app::slave_command, "the slave side of a split run (PSMs and the assist), over LCM"},
     {"replay", suture::app::replay_command, "play an LCM log back onto the bus"},
     {"fpga-emulator", suture::sim::fpga_emulator_command, "play the FPGA boards behind a register window"},
+    {"can-emulator", suture::sim::can_emulator_command, "play the CAN drives and sensors on vcan (HIL)"},
 };
 
 void usage(std::FILE* out) {

@@ -11,6 +11,7 @@ DEBIAN_PACKAGES=(
   nlohmann-json3-dev libgtest-dev libbenchmark-dev
   can-utils default-jdk-headless
   python3-matplotlib
+  qemu-system-x86 busybox-static cpio
 )
 echo "suture: installing Debian packages: ${DEBIAN_PACKAGES[*]}"
 export DEBIAN_FRONTEND=noninteractive
@@ -21,3 +22,6 @@ as_root apt-get install -y -q --no-install-recommends "${DEBIAN_PACKAGES[@]}"
 "$(dirname "$0")/install_lcm_python.sh" || echo "suture: warning: Python lcm module not installed; the Python interop test will say it skipped"
 # matplotlib: the study's plots (tools/plot_log.py, run by `make run`).
 "$(dirname "$0")/install_plot_deps.sh" || echo "suture: warning: matplotlib not installed; make run will skip the plots"
+
+# cantools decodes the HIL's candump capture with the DBC (make hil, make test).
+python3 -m pip install -q cantools || echo "suture: warning: cantools not installed; the HIL run will say it skipped"

@@ -120,9 +120,52 @@ struct FpgaConfig {
   FpgaEmulatorConfig emulator;
 };
 
+// /hal/socketcan/...: the CAN drives (hal/socketcan/socketcan_backend.h turns it into the
+// backend's own configuration). Per-axis arrays hold HAL_MAX_AXES entries; a PSM uses 7.
+enum class CanSlaveMode : int32_t { kPosition = 0, kVelocity = 1 };  // CSP or CSV for the PSMs
+// The backend's clock: the wall clock (CLOCK_MONOTONIC, real time), or the drives' SYNC count
+// (lockstep: one period per SYNC, as fast as the drives answer; for emulation on slow CPUs).
+enum class CanClockSource : int32_t { kMonotonic = 0, kSync = 1 };
+constexpr int kCanInterfaceLength = 16;  // IFNAMSIZ
+
+struct CanArmConfig {
+  char interface[kCanInterfaceLength] = "vcan0";
+  int first_node = 1;                 // axis i is node first_node + i
+  double counts_per_unit[8] = {};     // encoder counts per rad or m
+  double velocity_lsb[8] = {};        // rad/s or m/s per bit of the 16-bit velocity
+  double torque_per_amp[8] = {};      // N m/A or N/A through the coupling
+  double current_lsb_A = 1e-4;        // A per bit of the 16-bit current (actual and target)
+};
+
+struct SocketCanConfig {
+  int bitrate_bps = 1000000;
+  CanSlaveMode slave_mode = CanSlaveMode::kPosition;
+  int heartbeat_period_ms = 100;
+  int heartbeat_timeout_ms = 350;
+  int pdo_timeout_periods = 3;
+  double read_deadline_fraction = 0.5;
+  int startup_timeout_ms = 2000;
+  CanClockSource clock = CanClockSource::kMonotonic;
+  int sync_read_timeout_ms = 1000;
+  CanArmConfig arms[4] = {
+      {"vcan0", 1, {1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6}, {5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 1e-3},
+       {1.0, 1.6, 1.0, 0.16, 0.05, 0.05, 0.012, 0.012}, 1e-4},
+      {"vcan1", 11, {1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6}, {5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 1e-3},
+       {1.0, 1.6, 1.0, 0.16, 0.05, 0.05, 0.012, 0.012}, 1e-4},
+      {"vcan0", 21, {1e6, 1e6, 1e7, 1e6, 1e6, 1e6, 1e6, 1e6}, {5e-4, 5e-4, 2e-5, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4},
+       {1.8, 1.8, 5.0, 0.16, 0.16, 0.16, 0.16, 0.16}, 1e-4},
+      {"vcan1", 31, {1e6, 1e6, 1e7, 1e6, 1e6, 1e6, 1e6, 1e6}, {5e-4, 5e-4, 2e-5, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4},
+       {1.8, 1.8, 5.0, 0.16, 0.16, 0.16, 0.16, 0.16}, 1e-4}};
+  char io_interface[kCanInterfaceLength] = "vcan0";
+  int io_node = 41;
+  int trocar_node[2] = {42, 43};      // on the bus of PSM1, PSM2
+  double trocar_force_lsb_N = 0.001;
+};
+
 struct HalConfig {
   HalBackend backend = HalBackend::kSim;
   FpgaConfig fpga;
+  SocketCanConfig socketcan;
 };
 
 // LCM messaging (msgs/, docs/lcm.md): the bus and the split master/slave run.
@@ -132,6 +175,7 @@ struct LcmConfig {
   double master_command_max_age_s = 0.005;   // the master disables when the command is older
   double telemetry_rate_hz = 1000.0;         // capped at the loop rate: every tick by default
   bool deferred_telemetry = true;            // publish from a worker thread, not in the tick
+  SocketCanConfig socketcan;
 };
 
 struct RealtimeConfig {
