@@ -348,6 +348,19 @@ bool assist_init(AssistController& c, ArmSet* arms, const AssistSettings& settin
       paradigm_ops(static_cast<ParadigmKind>(k)).reset(&c.memory[pair]);
     }
   }
+  // A controller initialised again starts over: nothing of a previous run's engagement,
+  // alignment, needle hand-over or phases carries into the new one.
+  c.aligned_at_start = false;
+  for (int pair = 0; pair < kPairCount; ++pair) {
+    c.running[pair] = ParadigmKind::kTelemanipulation;
+    c.engaged[pair] = false;
+    c.command[pair] = PairCommand{};
+    c.holds_needle[pair] = pair == 0;
+  }
+  for (int phase = 0; phase < 2; ++phase) {
+    c.phase_started[phase] = false;
+    c.phase_finished[phase] = false;
+  }
   c.status = AssistStatus{};
   c.ticks = 0;
   return true;

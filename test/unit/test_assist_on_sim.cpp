@@ -153,3 +153,34 @@ TEST(AssistOnSim, AnAxisFaultPutsEveryArmInTheSafeStateAndResetNeedsItCleared) {
   rig.run_ms(5);
   EXPECT_EQ(rig.assist.fsm.state, FsmState::kTeleopIdle);
 }
+
+// assist_init on a controller that has run starts over: the handles are aligned again from the
+// next tick's poses (the new relation of MTMR to PSM1), nothing stays engaged.
+TEST(AssistOnSim, InitialisingAgainStartsOverWithANewHandleAlignment) {
+  AssistRig rig;
+  open(rig, ParadigmKind::kSupervised);
+  rig.run_ms(20);
+  ASSERT_TRUE(rig.assist.aligned_at_start);
+  rig.op().set_gripper(sim::Hand::kRight, 0.8);
+  rig.op().grab_handle(sim::Hand::kRight);
+  rig.run_ms(100);
+  rig.coag(true);
+  ASSERT_TRUE(rig.assist.engaged[0]);
+  rig.coag(false);
+
+  // PSM1 elsewhere, the controller initialised again with the same settings.
+  JointVector q = rig.sim->arm(static_cast<int>(ArmId::kPSM1)).position();
+  q[3] += 0.4;
+  q[4] -= 0.3;
+  rig.sim->set_arm_state(static_cast<int>(ArmId::kPSM1), q, JointVector::Zero(q.size()));
+  std::string error;
+  ASSERT_TRUE(assist_init(rig.assist, &rig.arms, rig.assist.settings, 1.0 / rig.config.loop.rate_hz, &error)) << error;
+  EXPECT_FALSE(rig.assist.aligned_at_start);
+  EXPECT_FALSE(rig.assist.engaged[0]);
+  EXPECT_FALSE(rig.assist.engaged[1]);
+  rig.run_ms(1);
+  ASSERT_TRUE(rig.assist.aligned_at_start);
+  const Mat3 expected = rig.assist.reading[static_cast<int>(ArmId::kMTMR)].tip.R.transpose() *
+                        rig.assist.reading[static_cast<int>(ArmId::kPSM1)].tip.R;
+  EXPECT_LT((rig.assist.pair_params[0].telemanipulation.handle_to_tip - expected).norm(), 1e-12);
+}
