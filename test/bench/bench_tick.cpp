@@ -15,7 +15,9 @@
 //    ones): estimation (FK, Jacobian, momentum observer with the masters' g and M, J^-T of the
 //    four arms), master impedance (both MTMs, on the terms the estimation handed over), slave IK
 //    (both PSMs) and the paradigm step (engaged pairs); "other" is the same tick's assist_tick
-//    minus those (FSM, console events, force fusion, adaptation, plans, metrics).
+//    minus those (FSM, console events, force fusion, adaptation, plans, metrics). It can come out
+//    negative (seen: -0.2 us): the parts run first, on scratch copies, and leave the tick itself
+//    warm caches, so the parts' sum is an upper bound and "other" a residual, not a measurement.
 //
 // Figures (DIR/tick.json): tick.<paradigm>.median / .p99 and tick.all.median / .p99 in ns against
 // the goal (10 us median, 25 us p99) (wall clock); tick.all.cpu_mean, the thread CPU time per tick
