@@ -672,6 +672,14 @@ bool run_trial(const StudySetup& setup, const sim::SubjectParams& subject, Parad
 
   StitchSelection selection;
   if (!select_by_touch(setup, subject, trial_seed, log, result, &selection, error)) return false;
+  if (log) {
+    char text[96];
+    std::snprintf(text, sizeof text, "%s after %d selection(s); touches %.2f and %.2f mm from the marks",
+                  result->stitch_accepted ? "accepted" : "refused", result->selection_attempts,
+                  result->touch_error_m[0] * 1e3, result->touch_error_m[1] * 1e3);
+    log->publish_event(subject.index, trial, paradigm, SUTURE_MSGS_STUDY_TRIAL_T_EVENT_SELECTION_DONE,
+                       result->stitch_accepted, 0.0, text);
+  }
   if (!result->stitch_accepted) {
     result->failure = "no stitch was accepted after three selections";
   } else if (!stitch_session(setup, subject, paradigm, trial_seed, selection, log, result, error)) {
