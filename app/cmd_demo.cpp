@@ -125,9 +125,7 @@ int demo_command(int argc, char** argv) {
   }
 
   static ControlLoop loop;
-  LoopSettings loop_settings;
-  loop_settings.rate_hz = config.loop.rate_hz;
-  loop_settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  const LoopSettings loop_settings = loop_settings_from(config);
   LoopCallbacks callbacks;
   callbacks.context = &assist;
   callbacks.controller = assist_tick;

@@ -77,9 +77,7 @@ int master_command(int argc, char** argv) {
   receiver.start(bus);
 
   static ControlLoop loop;
-  LoopSettings ls;
-  ls.rate_hz = config.loop.rate_hz;
-  ls.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  const LoopSettings ls = loop_settings_from(config);
   enter_realtime(config.loop.realtime, stderr);
   if (!loop.start(backend.handle, ls, master_side_callbacks(side))) {
     std::fprintf(stderr, "suture master: the loop refused rate %.1f Hz\n", ls.rate_hz);

@@ -79,9 +79,7 @@ int run_command(int argc, char** argv) {
 
   static ControlLoop loop;
   static RunContext context{&assist, &joints, &telemetry};
-  LoopSettings ls;
-  ls.rate_hz = config.loop.rate_hz;
-  ls.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  const LoopSettings ls = loop_settings_from(config);
   LoopCallbacks callbacks;
   callbacks.context = &context;
   callbacks.controller = run_tick;

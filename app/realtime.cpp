@@ -54,4 +54,11 @@ RealtimeReport enter_realtime(const RealtimeConfig& config, std::FILE* warnings)
   return report;
 }
 
+LoopSettings loop_settings_from(const Config& config) {
+  LoopSettings settings;
+  settings.rate_hz = config.loop.rate_hz;
+  settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  return settings;
+}
+
 }  // namespace suture::app

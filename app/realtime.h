@@ -1,11 +1,12 @@
-// Real-time set-up of the loop thread: SCHED_FIFO, locked and prefaulted memory, CPU affinity.
-// Start-up only. When something is not permitted (no CAP_SYS_NICE, RLIMIT_MEMLOCK, a CPU that
+// Set-up of the control loop from the configuration: its settings (/loop), and the real-time
+// set-up of its thread (SCHED_FIFO, locked and prefaulted memory, CPU affinity). Start-up only. When something is not permitted (no CAP_SYS_NICE, RLIMIT_MEMLOCK, a CPU that
 // does not exist) it prints one warning line saying what and why, and the loop still runs.
 #pragma once
 
 #include <cstdio>
 
 #include "core/config/config.h"
+#include "core/loop/control_loop.h"
 
 namespace suture::app {
 
@@ -16,5 +17,8 @@ struct RealtimeReport {
 };
 
 RealtimeReport enter_realtime(const RealtimeConfig& config, std::FILE* warnings);
+
+// The loop's rate and overrun tolerance of /loop.
+LoopSettings loop_settings_from(const Config& config);
 
 }  // namespace suture::app

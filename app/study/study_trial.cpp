@@ -6,6 +6,7 @@
 #include <functional>
 #include <memory>
 
+#include "app/realtime.h"
 #include "core/assist/assist_setup.h"
 #include "core/assist/twist_math.h"
 #include "core/loop/control_loop.h"
@@ -82,9 +83,7 @@ struct Session {
     }
     sim = sim::sim_backend(backend);
     if (!assist_init(assist, &arms, settings, 1.0 / config.loop.rate_hz, error)) return false;
-    LoopSettings loop_settings;
-    loop_settings.rate_hz = config.loop.rate_hz;
-    loop_settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+    const LoopSettings loop_settings = loop_settings_from(config);
     LoopCallbacks callbacks;
     callbacks.context = this;
     callbacks.controller = tick_controller;

@@ -19,6 +19,7 @@
 #include <ctime>
 #include <string>
 
+#include "app/realtime.h"
 #include "app/backends.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
@@ -188,9 +189,7 @@ int main(int argc, char** argv) {
     std::fprintf(run.log, ",safe,sigma\n");
   }
   static ControlLoop loop;
-  LoopSettings loop_settings;
-  loop_settings.rate_hz = config.loop.rate_hz;
-  loop_settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);
+  const LoopSettings loop_settings = app::loop_settings_from(config);
   LoopCallbacks callbacks;
   callbacks.context = &run;
   callbacks.controller = controller;
