@@ -254,23 +254,10 @@ int AssistTelemetry::drain(int max) {
 }
 
 bool AssistTelemetry::start_worker(int poll_ms) {
-  if (!settings_.deferred || worker_.joinable()) return false;
-  worker_stop_ = false;
-  const int period = poll_ms > 0 ? poll_ms : 1;
-  worker_ = std::thread([this, period] {
-    while (!worker_stop_.load(std::memory_order_acquire)) {
-      drain();
-      std::this_thread::sleep_for(std::chrono::milliseconds(period));
-    }
-    drain();
-  });
-  return true;
+  if (!settings_.deferred) return false;
+  return worker_.start([this] { drain(); }, poll_ms);
 }
 
-void AssistTelemetry::stop_worker() {
-  if (!worker_.joinable()) return;
-  worker_stop_.store(true, std::memory_order_release);
-  worker_.join();
-}
+void AssistTelemetry::stop_worker() { worker_.stop(); }
 
 }  // namespace suture::msgs

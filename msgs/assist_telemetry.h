@@ -21,6 +21,7 @@
 #include "core/assist/assist_controller.h"
 #include "core/robot/arm_set.h"
 #include "msgs/assist_messages.h"
+#include "msgs/drain_worker.h"
 #include "msgs/lcm_bus.h"
 #include "msgs/spsc_ring.h"
 #include "msgs/telemetry.h"
@@ -116,8 +117,7 @@ class AssistTelemetry {
   uint32_t last_assist_faults_ = 0, last_loop_faults_ = 0, last_hal_faults_ = 0;
   bool last_fsm_fault_ = false;
 
-  std::thread worker_;
-  std::atomic<bool> worker_stop_{false};
+  DrainWorker worker_;
 };
 
 }  // namespace suture::msgs

@@ -112,24 +112,11 @@ int Telemetry::drain(int max) {
 }
 
 bool Telemetry::start_worker(int poll_ms) {
-  if (!ring_ || worker_.joinable()) return false;
-  worker_stop_ = false;
-  const int period = poll_ms > 0 ? poll_ms : 1;
-  worker_ = std::thread([this, period] {
-    while (!worker_stop_.load(std::memory_order_acquire)) {
-      drain();
-      std::this_thread::sleep_for(std::chrono::milliseconds(period));
-    }
-    drain();
-  });
-  return true;
+  if (!ring_) return false;
+  return worker_.start([this] { drain(); }, poll_ms);
 }
 
-void Telemetry::stop_worker() {
-  if (!worker_.joinable()) return;
-  worker_stop_.store(true, std::memory_order_release);
-  worker_.join();
-}
+void Telemetry::stop_worker() { worker_.stop(); }
 
 uint64_t Telemetry::publish_failures() const {
   uint64_t n = loop_stats_.failures();

@@ -28,6 +28,7 @@
 #include "core/metrics/stitch_metrics.h"
 #include "core/model/model.h"
 #include "hal/hal.h"
+#include "msgs/drain_worker.h"
 #include "msgs/lcm_bus.h"
 
 namespace suture::msgs {
@@ -100,8 +101,7 @@ class Telemetry {
   std::atomic<uint64_t> head_{0};  // next slot to write
   std::atomic<uint64_t> tail_{0};  // next slot to read
   std::atomic<uint64_t> dropped_{0};
-  std::thread worker_;
-  std::atomic<bool> worker_stop_{false};
+  DrainWorker worker_;
 };
 
 // The ControlLoop telemetry hook: context is a Telemetry*.
