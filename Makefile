@@ -105,6 +105,7 @@ GTEST_LIBS := -lgtest -lgtest_main
 -include test/faults/faults.mk
 -include test/san/san.mk
 -include tools/soak.mk
+-include app/view/view.mk
 
 .PHONY: all build run test bench deps clean check-deps check-layers
 # Objects of test and bench binaries are not intermediates: keep them for incremental builds.
@@ -115,7 +116,7 @@ all: check-deps
 	@$(MAKE) --no-print-directory -j$(JOBS) build
 
 # Not the benchmarks: bench_model needs Pinocchio (test/bench/pinocchio.mk); `make bench` builds them.
-build: $(SUTURE) $(TEST_BINS) $(HIL_CONTROLLER) msgs-gen
+build: $(SUTURE) $(TEST_BINS) $(HIL_CONTROLLER) msgs-gen $(VIEW_WEB_STAMP)
 
 check-deps:
 	@tools/ensure_deps.sh
@@ -129,7 +130,7 @@ run: check-deps
 	@tools/plot_study.sh out/study
 
 test: check-deps
-	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS) $(HIL_CONTROLLER)
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) $(TEST_BINS) $(HIL_CONTROLLER) $(VIEW_WEB_STAMP)
 	@$(MAKE) --no-print-directory fuzz-for-test
 	@tools/run_tests.sh $(BUILD)
 

@@ -16,5 +16,7 @@ int identify_command(int argc, char** argv);
 int keygen_command(int argc, char** argv);
 int config_command(int argc, char** argv);
 int rt_check_command(int argc, char** argv);
+int view_command(int argc, char** argv);    // app/view/cmd_view.cpp
+int export_command(int argc, char** argv);  // app/view/cmd_export.cpp
 
 }  // namespace suture::app

@@ -62,6 +62,8 @@ constexpr Subcommand kSubcommands[] = {
     {"can-emulator", can_emulator_main, "play the CAN drives and sensors on vcan (HIL)"},
     {"config", suture::app::config_command, "check a configuration (and its URDFs); show the install paths"},
     {"rt-check", suture::app::rt_check_command, "this box's loop wake-up latency against cyclictest's"},
+    {"view", suture::app::view_command, "the run in the browser and as a Foxglove WebSocket server (docs/view.md)"},
+    {"export", suture::app::export_command, "convert an LCM log: --mcap for Foxglove (docs/view.md)"},
 };
 
 void usage(std::FILE* out) {

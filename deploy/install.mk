@@ -10,7 +10,8 @@
 #   SYSCONFDIR = /etc/suture when PREFIX is /usr, else PREFIX/etc/suture: config/*.json and
 #                config/world/*.json, their "urdf/..." paths rewritten to the installed URDFs
 #                (relative, so the tree works under any DESTDIR)
-#   PREFIX/share/suture/{urdf/*.urdf, can/suture.dbc, java/suture_msgs.jar, python/suture_msgs/}
+#   PREFIX/share/suture/{urdf/*.urdf, can/suture.dbc, java/suture_msgs.jar, python/suture_msgs/,
+#                        view/ (the page and schemas of `suture view`, app/view/view.mk)}
 #   PREFIX/share/doc/suture/deploy.md
 #   PREFIX/lib/systemd/system/suture-{master,slave}.service, from deploy/systemd/*.service.in
 #     with the priority and CPU of /loop/realtime of UNIT_CONFIG (default default.json) as
@@ -56,7 +57,7 @@ INSTALL_DBC     := config/can/suture.dbc
 urdf_path_from = $(shell realpath -m --relative-to=$(1) $(DATADIR)/urdf)
 
 .PHONY: install uninstall install-stage
-install-stage: $(SUTURE) msgs-gen
+install-stage: $(SUTURE) msgs-gen $(VIEW_WEB_STAMP)
 	@rm -rf $(INSTALL_STAGE) && mkdir -p $(INSTALL_STAGE)/etc/world
 	@for f in $(filter config/%.json,$(filter-out config/world/%,$(INSTALL_CONFIGS))); do \
 	  sed 's#"urdf/#"$(call urdf_path_from,$(SYSCONFDIR))/#g' $$f > $(INSTALL_STAGE)/etc/$$(basename $$f); done
@@ -74,6 +75,9 @@ install: install-stage
 	  else echo "install: $(MSGS_JAR) was not built (no javac here): the message jar is not installed"; fi
 	$(Q)install -d $(DESTDIR)$(DATADIR)/python/suture_msgs
 	$(Q)install -m 644 $(MSGS_PY_DIR)/suture_msgs/*.py $(DESTDIR)$(DATADIR)/python/suture_msgs/
+	$(Q)install -d $(DESTDIR)$(DATADIR)/view/schemas
+	$(Q)install -m 644 $(VIEW_WEB_DIR)/index.html $(VIEW_WEB_DIR)/bundle.js $(DESTDIR)$(DATADIR)/view/
+	$(Q)install -m 644 $(VIEW_WEB_DIR)/schemas/*.json $(DESTDIR)$(DATADIR)/view/schemas/
 	@cd $(INSTALL_STAGE)/etc && for f in *.json world/*.json; do \
 	  dest=$(DESTDIR)$(SYSCONFDIR)/$$f; \
 	  if [ -e $$dest ] && ! cmp -s $$f $$dest; then \

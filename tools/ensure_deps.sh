@@ -2,7 +2,7 @@
 # Runs tools/install_deps.sh only when something the build needs is missing.
 set -uo pipefail
 missing=()
-for pkg in eigen3 urdfdom tinyxml ccd lcm glib-2.0 nlohmann_json libsodium; do
+for pkg in eigen3 urdfdom tinyxml ccd lcm glib-2.0 nlohmann_json libsodium libwebsockets; do
   pkg-config --exists "$pkg" 2>/dev/null || missing+=("pkg-config:$pkg")
 done
 for header in /usr/include/gtest/gtest.h /usr/include/benchmark/benchmark.h; do
@@ -10,7 +10,7 @@ for header in /usr/include/gtest/gtest.h /usr/include/benchmark/benchmark.h; do
 done
 python3 -c 'import lcm' >/dev/null 2>&1 || missing+=("python3-module:lcm")
 python3 -c 'import matplotlib' >/dev/null 2>&1 || missing+=("python3-module:matplotlib")
-for tool in check_urdf lcm-gen javac; do
+for tool in check_urdf lcm-gen javac npm; do
   command -v "$tool" >/dev/null 2>&1 || missing+=("command:$tool")
 done
 if [ ${#missing[@]} -gt 0 ]; then

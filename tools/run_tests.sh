@@ -170,6 +170,29 @@ if [ -f "$san_unit/test-subset" ]; then
   fi
 fi
 
+# The view (test/view/run_view_tests.sh, docs/view.md): the page in headless Chromium against a
+# replay and a live study, the Foxglove ws-protocol conformance test and the MCAP export read
+# back; its tests count here, skipped with the reason when Chromium or node_modules are missing.
+if [ -x test/view/run_view_tests.sh ] && [ -x "$build/bin/suture" ]; then
+  log="$logdir/view.log"
+  t0=$(now_ms)
+  test/view/run_view_tests.sh "$build" >"$log" 2>&1
+  time_lines+=("$(( $(now_ms) - t0 )) view (browser, ws-protocol, mcap)")
+  sed '$d' "$log" | grep -E '^(ok|FAIL|skip) '
+  view_summary=$(tail -n 1 "$log")
+  if [[ "$view_summary" =~ ^([0-9]+)\ passed,\ ([0-9]+)\ failed,\ ([0-9]+)\ skipped$ ]]; then
+    passed=$((passed + BASH_REMATCH[1]))
+    failed=$((failed + BASH_REMATCH[2]))
+    skipped=$((skipped + BASH_REMATCH[3]))
+    while IFS= read -r line; do skip_lines+=("view ${line#skip }"); done < <(grep '^skip ' "$log")
+    while IFS= read -r line; do failed_names+=("view:${line%%:*}"); done < <(grep '^FAIL ' "$log" | sed 's/^FAIL //')
+  else
+    failed=$((failed + 1))
+    failed_names+=("view")
+    echo "FAIL view: no summary from test/view/run_view_tests.sh: see $log"
+  fi
+fi
+
 # Hardware in the loop on vcan (tools/hil.sh), counted as one more test when it can run.
 if [ -x tools/hil.sh ] && [ -x "$build/hil/hil_controller" ]; then
   log="$logdir/hil.log"

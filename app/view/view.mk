@@ -1,0 +1,40 @@
+# `suture view` and `suture export` (docs/view.md): included by the top-level Makefile.
+#
+#   make view-web    the page: npm ci into build/view/npm (node_modules), esbuild's bundle and the
+#                    channels' JSON schemas into build/view/web (what `suture view` serves)
+#   make view-test   the browser test, the ws-protocol conformance test and the MCAP export test
+#                    (tools/run_tests.sh runs test/view/run_view_tests.sh the same way)
+#   make view-bench  publish-to-render latency, the bridge's CPU at 1 kHz, the controller's tick
+#                    with and without the view (test/view/view_bench.sh; figures in docs/view.md)
+#
+# The C++ is part of the app library (app/view/*.cpp); it links libwebsockets (Debian's
+# libwebsockets-dev, tools/install_deps.sh).
+
+PKGS += libwebsockets
+
+VIEW_WEB_SRC := app/view/web
+VIEW_NPM_DIR := $(BUILD)/view/npm
+VIEW_WEB_DIR := $(BUILD)/view/web
+VIEW_WEB_STAMP := $(VIEW_WEB_DIR)/.built
+
+.PHONY: view-web view-test view-bench
+view-web: $(VIEW_WEB_STAMP)
+
+$(VIEW_NPM_DIR)/.installed: $(VIEW_WEB_SRC)/package.json $(VIEW_WEB_SRC)/package-lock.json
+	@mkdir -p $(VIEW_NPM_DIR)
+	@cp $(VIEW_WEB_SRC)/package.json $(VIEW_WEB_SRC)/package-lock.json $(VIEW_NPM_DIR)/
+	@echo "NPM  ci in $(VIEW_NPM_DIR)"
+	$(Q)cd $(VIEW_NPM_DIR) && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+$(VIEW_WEB_STAMP): $(VIEW_NPM_DIR)/.installed $(wildcard $(VIEW_WEB_SRC)/src/*.js) $(VIEW_WEB_SRC)/index.html \
+                   $(VIEW_WEB_SRC)/build.mjs $(wildcard $(VIEW_WEB_SRC)/schemas/*.json)
+	@echo "WEB  $(VIEW_WEB_DIR)"
+	$(Q)NODE_PATH=$(CURDIR)/$(VIEW_NPM_DIR)/node_modules node $(VIEW_WEB_SRC)/build.mjs $(VIEW_NPM_DIR)/node_modules $(VIEW_WEB_DIR)
+	@touch $@
+
+view-test: $(SUTURE) $(VIEW_WEB_STAMP) msgs-gen
+	@test/view/run_view_tests.sh $(BUILD)
+
+view-bench: $(SUTURE) $(VIEW_WEB_STAMP) msgs-gen
+	@test/view/view_bench.sh $(BUILD)

@@ -1,0 +1,247 @@
+// The page of `suture view`: a Foxglove ws-protocol client of the same server that serves it,
+// drawing the PSMs from their URDFs (urdf-loader), the scene entities of /scene, and the
+// assist's state. Everything it shows is also in window.sutureView (the browser test reads it).
+import { FoxgloveClient } from "@foxglove/ws-protocol";
+import * as THREE from "three";
+import URDFLoader from "urdf-loader";
+import { SceneEntities } from "./scene.js";
+
+const view = {
+  connected: false,
+  channels: [],
+  counts: { tf: 0, joints: 0, scene: 0, status: 0, log: 0, renders: 0 },
+  joints: {},            // PSM1: {names, position}
+  robotsLoaded: {},      // PSM1: true once its URDF is drawn
+  status: null,
+  instruction: "",
+  fsmState: "",
+  paradigm: "",
+  fnt: null,
+  faults: [],
+  log: [],
+  needle: null,          // {points (world), holder, updates}
+  needleScreen: [],      // the needle's points in CSS pixels at the last render
+  stitch: null,          // {position, updates}
+  latency: { publishMs: [], bridgeMs: [] },  // publish -> render, bridge receive -> render
+  errors: [],
+  frozen: false,         // sutureFreeze(true): messages wait and the camera stays, for a screenshot
+};
+window.sutureView = view;
+const held = [];
+window.sutureFreeze = (on) => {
+  view.frozen = on;
+  if (!on) while (held.length) held.shift()();
+};
+
+// No antialiasing: headless Chromium renders with SwiftShader on the CPU, and the frame rate is
+// what the publish-to-render latency is made of.
+const renderer = new THREE.WebGLRenderer({ antialias: false });
+renderer.setPixelRatio(1);
+document.getElementById("scene").appendChild(renderer.domElement);
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(0x15181d);
+const camera = new THREE.PerspectiveCamera(45, 1, 0.002, 5);
+camera.up.set(0, 0, 1);
+scene.add(new THREE.HemisphereLight(0xffffff, 0x404050, 2.2));
+const sun = new THREE.DirectionalLight(0xffffff, 1.5);
+sun.position.set(0.3, -0.5, 0.8);
+scene.add(sun);
+const grid = new THREE.GridHelper(0.3, 30, 0x3a4250, 0x2a3039);
+grid.rotation.x = Math.PI / 2;
+grid.position.z = -0.125;
+scene.add(grid);
+
+const frames = new Map();  // frame id -> THREE.Matrix4 in the world (from /tf, children of world)
+frames.set("world", new THREE.Matrix4());
+const entities = new SceneEntities(scene, frames);
+const robots = {};
+const cameraTarget = new THREE.Vector3(0, 0, -0.115);
+let pendingJoints = null;  // the newest /joints not drawn yet, for the latency
+
+function resize() {
+  const w = window.innerWidth, h = window.innerHeight;
+  renderer.setSize(w, h, false);
+  renderer.domElement.style.width = w + "px";
+  renderer.domElement.style.height = h + "px";
+  camera.aspect = w / h;
+  camera.updateProjectionMatrix();
+}
+window.addEventListener("resize", resize);
+resize();
+
+function wallNowMs() { return performance.timeOrigin + performance.now(); }
+
+function loadRobot(arm) {
+  if (robots[arm.name]) return;
+  robots[arm.name] = "loading";
+  const loader = new URDFLoader();
+  loader.load(arm.urdf, (robot) => {
+    const material = new THREE.MeshStandardMaterial({ color: 0xb8c0cc, metalness: 0.3, roughness: 0.45 });
+    robot.traverse((o) => { if (o.isMesh) o.material = material; });
+    robot.position.set(arm.base.position.x, arm.base.position.y, arm.base.position.z);
+    robot.quaternion.set(arm.base.orientation.x, arm.base.orientation.y, arm.base.orientation.z, arm.base.orientation.w);
+    scene.add(robot);
+    robots[arm.name] = robot;
+    view.robotsLoaded[arm.name] = true;
+  }, undefined, (err) => { view.errors.push(`URDF ${arm.urdf}: ${err}`); });
+}
+
+function onJoints(msg) {
+  view.counts.joints++;
+  for (const arm of msg.arms) {
+    loadRobot(arm);
+    if (!arm.seen) continue;
+    view.joints[arm.name] = { names: arm.joint_names, position: arm.position };
+  }
+  const stamps = msg.arms.filter((a) => a.seen);
+  if (stamps.length) {
+    const newest = stamps.reduce((a, b) => (a.receive_wall_ns > b.receive_wall_ns ? a : b));
+    pendingJoints = { publishMs: newest.source_stamp_ns / 1e6, bridgeMs: newest.receive_wall_ns / 1e6 };
+  }
+}
+
+function onTf(msg) {
+  view.counts.tf++;
+  for (const t of msg.transforms) {
+    if (t.parent_frame_id !== "world") continue;
+    const m = new THREE.Matrix4().compose(
+      new THREE.Vector3(t.translation.x, t.translation.y, t.translation.z),
+      new THREE.Quaternion(t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w), new THREE.Vector3(1, 1, 1));
+    frames.set(t.child_frame_id, m);
+    if (t.child_frame_id === "stitch") {
+      const p = [t.translation.x, t.translation.y, t.translation.z];
+      const moved = !view.stitch || p.some((v, i) => v !== view.stitch.position[i]);
+      view.stitch = { position: p, updates: (view.stitch ? view.stitch.updates : 0) + (moved ? 1 : 0) };
+    }
+  }
+}
+
+function onScene(msg) {
+  view.counts.scene++;
+  entities.apply(msg);
+  const needle = entities.worldPoints("needle");
+  if (needle) {
+    const holder = (entities.metadata("needle") || {}).holder;
+    view.needle = { points: needle, holder, updates: (view.needle ? view.needle.updates : 0) + 1 };
+  } else {
+    view.needle = null;
+  }
+}
+
+function onStatus(msg) {
+  view.counts.status++;
+  view.status = msg;
+  const set = (id, text) => { document.getElementById(id).textContent = text; };
+  if (msg.has_status) {
+    view.instruction = msg.instruction;
+    view.fsmState = msg.fsm_state_name;
+    view.paradigm = msg.paradigm_name;
+    set("instruction", msg.instruction);
+    set("fsm", `${msg.fsm_state_name} (${msg.phase})`);
+    set("paradigm", msg.paradigm_name);
+    set("password", msg.password || "-");
+    set("sigma", msg.sigma.toFixed(3));
+  }
+  view.fnt = msg.f_nt_valid ? msg.f_nt : null;
+  set("fnt", msg.f_nt_valid ? `${msg.f_nt.toFixed(3)} N` : "-");
+  const fill = document.getElementById("fnt-fill");
+  const full = 1.0;  // N at a full bar
+  fill.style.width = `${Math.min(100, (100 * (msg.f_nt_valid ? msg.f_nt : 0)) / full)}%`;
+  fill.style.background = msg.f_nt > 0.6 * full ? "#ff6b6b" : msg.f_nt > 0.3 * full ? "#ffcf5c" : "#4caf50";
+  view.faults = [...(msg.assist_fault_names || []).map((n) => `assist: ${n}`),
+    ...msg.active_faults.map((f) => `${f.channel}: ${f.text}`)];
+  if (msg.has_status && msg.loop_faults) view.faults.push(`loop faults 0x${msg.loop_faults.toString(16)}`);
+  if (msg.has_status && msg.hal_faults) view.faults.push(`HAL faults 0x${msg.hal_faults.toString(16)}`);
+  set("faults", view.faults.join("; "));
+  if (msg.trial) set("trial", `subject ${msg.trial.subject + 1}, trial ${msg.trial.trial + 1} (${msg.trial.paradigm_name})`);
+}
+
+function onLog(msg) {
+  view.counts.log++;
+  view.log.push(msg);
+  if (view.log.length > 200) view.log.shift();
+  const div = document.createElement("div");
+  div.textContent = `${msg.name}: ${msg.message}`;
+  if (msg.level >= 4) div.className = "error";
+  else if (msg.level === 3) div.className = "warn";
+  const log = document.getElementById("log");
+  log.appendChild(div);
+  while (log.childNodes.length > 6) log.removeChild(log.firstChild);
+}
+
+const handlers = { "/tf": onTf, "/joints": onJoints, "/scene": onScene, "/assist/status": onStatus, "/log": onLog };
+
+function connect() {
+  const url = `ws://${window.location.host}`;
+  const client = new FoxgloveClient({ ws: new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]) });
+  const bySubscription = new Map();
+  const decoder = new TextDecoder();
+  client.on("open", () => { view.connected = true; document.getElementById("connection").textContent = `live: ${url}`; });
+  client.on("advertise", (channels) => {
+    for (const c of channels) {
+      view.channels.push(c.topic);
+      if (handlers[c.topic]) bySubscription.set(client.subscribe(c.id), handlers[c.topic]);
+    }
+  });
+  client.on("message", ({ subscriptionId, data }) => {
+    const handler = bySubscription.get(subscriptionId);
+    if (!handler) return;
+    const run = () => {
+      try {
+        handler(JSON.parse(decoder.decode(data)));
+      } catch (e) {
+        view.errors.push(String(e));
+      }
+    };
+    if (view.frozen) held.push(run);
+    else run();
+  });
+  client.on("status", (s) => view.errors.push(`server: ${s.message}`));
+  client.on("close", () => {
+    view.connected = false;
+    document.getElementById("connection").textContent = "disconnected: retrying";
+    setTimeout(connect, 1000);
+  });
+}
+
+function render() {
+  requestAnimationFrame(render);
+  for (const [name, j] of Object.entries(view.joints)) {
+    const robot = robots[name];
+    if (!robot || robot === "loading") continue;
+    j.names.forEach((n, i) => robot.setJointValue(n, j.position[i]));
+  }
+  entities.updateFrames();
+  // Look at the stitch, else between the tool tips.
+  const target = new THREE.Vector3();
+  if (frames.has("stitch")) {
+    target.setFromMatrixPosition(frames.get("stitch"));
+  } else {
+    const tips = Object.values(robots).filter((r) => r !== "loading" && r.links && r.links.tool_tip);
+    if (tips.length) {
+      tips.forEach((r) => target.add(r.links.tool_tip.getWorldPosition(new THREE.Vector3())));
+      target.multiplyScalar(1 / tips.length);
+    } else {
+      target.copy(cameraTarget);
+    }
+  }
+  if (!view.frozen) cameraTarget.lerp(target, 0.2);
+  camera.position.copy(cameraTarget).add(new THREE.Vector3(0.0, -0.075, 0.03));
+  camera.lookAt(cameraTarget);
+  renderer.render(scene, camera);
+  view.counts.renders++;
+  const now = wallNowMs();
+  if (pendingJoints) {
+    view.latency.publishMs.push(now - pendingJoints.publishMs);
+    view.latency.bridgeMs.push(now - pendingJoints.bridgeMs);
+    if (view.latency.publishMs.length > 50000) { view.latency.publishMs.shift(); view.latency.bridgeMs.shift(); }
+    pendingJoints = null;
+  }
+  view.needleScreen = (view.needle ? view.needle.points : []).map((p) => {
+    const v = new THREE.Vector3(p[0], p[1], p[2]).project(camera);
+    return [(v.x + 1) * 0.5 * window.innerWidth, (1 - v.y) * 0.5 * window.innerHeight];
+  });
+}
+
+connect();
+render();
