@@ -11,6 +11,7 @@
 //   - a screenshot (OUT/NAME-needle.png) has the needle's colour (255, 204, 0) where the page
 //     projects the needle's points, and nowhere far from them.
 // usage: node browser_test.cjs --url URL --out DIR --name NAME --expect FILE --seconds S [--final]
+// FILE may appear later (a live run: when the run is over); the final checks wait for it.
 "use strict";
 const fs = require("fs");
 const os = require("os");
@@ -24,7 +25,6 @@ for (let i = 2; i < process.argv.length; i++) {
   if (a === "--final") args.final = true;
   else args[a.replace(/^--/, "")] = process.argv[++i];
 }
-const expect = JSON.parse(fs.readFileSync(args.expect, "utf8"));
 const name = args.name || "view";
 const failures = [];
 const notes = [];
@@ -122,6 +122,10 @@ function screenshotCheck(file, points) {
       shot = { file, ...screenshotCheck(file, before.concat(after)) };
     }
   }
+  // A live run's expectation is written when the run is over (the study's own log): wait for it.
+  const waitStart = Date.now();
+  while (!fs.existsSync(args.expect) && Date.now() - waitStart < 90000) await page.waitForTimeout(250);
+  const expect = JSON.parse(fs.readFileSync(args.expect, "utf8"));
   if (args.final) {
     // The run is over: the page settles on what was published last.
     await page.waitForTimeout(1500);

@@ -89,5 +89,55 @@ if wanted browser-replay; then
   fi
 fi
 
+if wanted browser-live; then
+  if [ -n "$browser_skip" ]; then
+    result browser-live 77 "$browser_skip"
+  else
+    # A private multicast port: other tests on this host publish on the default one.
+    url="udpm://239.255.76.67:$(( 7700 + RANDOM % 250 ))?ttl=0"
+    port=$(free_port)
+    rm -f "$work/expect-live.json"
+    "$suture" view --lcm-url "$url" --port "$port" >"$work/view-live.log" 2>&1 &
+    pids+=($!)
+    if wait_http "$port"; then
+      node test/view/browser_test.cjs --url "http://127.0.0.1:$port/" --out "$out" --name live \
+        --expect "$work/expect-live.json" --seconds 40 --final >"$work/browser-live.log" 2>&1 &
+      node_pid=$!
+      sleep 1  # the page loads first; the FSM starts at rest either way
+      "$suture" study --realtime --lcm-url "$url" --subjects 1 --paradigms supervised --seed 2 \
+        --out "$work/live-study" --quiet >"$work/live-study.out" 2>&1
+      study_status=$?
+      python3 test/view/lcm_expect.py "$work/live-study/study.lcmlog" "$work/instructions.md" >"$work/expect-live.tmp" &&
+        mv "$work/expect-live.tmp" "$work/expect-live.json"
+      wait "$node_pid"
+      status=$?
+      [ "$study_status" -ne 0 ] && status=1 && echo "live: FAIL suture study --realtime exited $study_status" >>"$work/browser-live.log"
+      result browser-live $status "$(grep -E 'FAIL|ok \(' "$work/browser-live.log" | head -n 5 | tr '\n' ' ')"
+    else
+      result browser-live 1 "suture view did not serve: see $work/view-live.log"
+    fi
+    cleanup
+  fi
+fi
+
+if wanted ws-conformance; then
+  if [ ! -d "$npm_modules/@foxglove/ws-protocol" ]; then
+    result ws-conformance 77 "$npm_modules has no @foxglove/ws-protocol (make view-web runs npm ci)"
+  else
+    port=$(free_port)
+    "$suture" view --log "$work/study/study.lcmlog" --speed 4 --wait-client --port "$port" >"$work/view-conformance.log" 2>&1 &
+    pids+=($!)
+    if wait_http "$port"; then
+      line=$(node test/view/conformance_test.cjs --url "ws://127.0.0.1:$port" --seconds 12 2>&1)
+      status=$?
+      printf '%s\n' "$line" >"$work/conformance.log"
+      result ws-conformance $status "$(printf '%s\n' "$line" | head -n 5 | tr '\n' ' ')"
+    else
+      result ws-conformance 1 "suture view did not serve: see $work/view-conformance.log"
+    fi
+    cleanup
+  fi
+fi
+
 echo "$passed passed, $failed failed, $skipped skipped"
 [ "$failed" -eq 0 ]
