@@ -139,5 +139,18 @@ if wanted ws-conformance; then
   fi
 fi
 
+if wanted mcap-export; then
+  if ! python3 -c 'import mcap, jsonschema' 2>/dev/null; then
+    result mcap-export 77 "Python's mcap or jsonschema module is missing (tools/install_deps.sh: pip install mcap)"
+  elif ! "$suture" export --mcap "$work/study/study.lcmlog" "$work/study.mcap" >"$work/export.log" 2>&1; then
+    result mcap-export 1 "suture export failed: $(tail -n 1 "$work/export.log")"
+  else
+    line=$(python3 test/view/check_mcap.py "$work/study/study.lcmlog" "$work/study.mcap" "$work/instructions.md" 2>&1)
+    status=$?
+    printf '%s\n' "$line" >"$work/mcap.log"
+    result mcap-export $status "$(printf '%s\n' "$line" | head -n 5 | tr '\n' ' ')"
+  fi
+fi
+
 echo "$passed passed, $failed failed, $skipped skipped"
 [ "$failed" -eq 0 ]
