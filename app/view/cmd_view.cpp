@@ -47,7 +47,7 @@ const char kUsage[] =
     "  --port N        TCP port of the page and the WebSocket (default 8765)\n"
     "  --web DIR       the page's folder (default: installed share/suture/view, else build/view/web)\n"
     "  --duration S    stop after S seconds of wall time (default: until SIGINT/SIGTERM)\n"
-    "  --wait-client   start the replay when a client has subscribed to every channel (a demo, the tests)\n";
+    "  --wait-client   start the replay when a client has subscribed (0.5 s after its first subscription)\n";
 
 std::atomic<int> g_view_stop{0};
 void on_view_signal(int) { g_view_stop = 1; }
@@ -223,8 +223,13 @@ int view_command(int argc, char** argv) {
       return 1;
     }
     source_text = "log " + options.log;
+    // A client subscribes to its channels one request after another: start half a second after
+    // the first subscription, so that it has all it wants from the first message on.
     std::function<bool()> ready = [&server, &options] {
-      return !options.wait_client || server.counters().subscriptions >= view::kChannelCount;
+      if (!options.wait_client) return true;
+      if (server.counters().subscriptions == 0) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      return true;
     };
     source = std::thread(play_log, options.log, options.speed, options.loop, &state, &stop, ready);
   } else {

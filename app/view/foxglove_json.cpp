@@ -234,6 +234,7 @@ json compose_assist_status(const ViewState& s, int64_t stamp_ns) {
                 {"assist_fault_names", assist_fault_names(static_cast<uint32_t>(m.assist_faults))},
                 {"source_stamp_ns", m.timestamp_ns},
                 {"receive_wall_ns", s.status_receive_wall_ns}});
+    if (m.has_stitch) out["stitch_frame"] = pose(msgs::pose_from_fields(m.stitch_position, m.stitch_orientation));
   }
   double fnt = 0.0;
   const bool has_fnt = out_of_tangent_force_now(s, &fnt);

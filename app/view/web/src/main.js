@@ -9,7 +9,7 @@ import { SceneEntities } from "./scene.js";
 const view = {
   connected: false,
   channels: [],
-  counts: { tf: 0, joints: 0, scene: 0, status: 0, log: 0, renders: 0 },
+  counts: { joints: 0, scene: 0, status: 0, log: 0, renders: 0 },
   joints: {},            // PSM1: {names, position}
   robotsLoaded: {},      // PSM1: true once its URDF is drawn
   status: null,
@@ -76,7 +76,8 @@ function loadRobot(arm) {
   robots[arm.name] = "loading";
   const loader = new URDFLoader();
   loader.load(arm.urdf, (robot) => {
-    const material = new THREE.MeshStandardMaterial({ color: 0xb8c0cc, metalness: 0.3, roughness: 0.45 });
+    // Lambert, not a PBR material: SwiftShader shades every pixel on the CPU.
+    const material = new THREE.MeshLambertMaterial({ color: 0xa8b0bc });
     robot.traverse((o) => { if (o.isMesh) o.material = material; });
     robot.position.set(arm.base.position.x, arm.base.position.y, arm.base.position.z);
     robot.quaternion.set(arm.base.orientation.x, arm.base.orientation.y, arm.base.orientation.z, arm.base.orientation.w);
@@ -100,20 +101,19 @@ function onJoints(msg) {
   }
 }
 
-function onTf(msg) {
-  view.counts.tf++;
-  for (const t of msg.transforms) {
-    if (t.parent_frame_id !== "world") continue;
-    const m = new THREE.Matrix4().compose(
-      new THREE.Vector3(t.translation.x, t.translation.y, t.translation.z),
-      new THREE.Quaternion(t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w), new THREE.Vector3(1, 1, 1));
-    frames.set(t.child_frame_id, m);
-    if (t.child_frame_id === "stitch") {
-      const p = [t.translation.x, t.translation.y, t.translation.z];
-      const moved = !view.stitch || p.some((v, i) => v !== view.stitch.position[i]);
-      view.stitch = { position: p, updates: (view.stitch ? view.stitch.updates : 0) + (moved ? 1 : 0) };
-    }
+// The stitch frame comes with the status (the page does not need /tf's every link: the arms are
+// posed from their joints, and parsing 40 transforms 60 times a second costs the render).
+function setStitchFrame(pose) {
+  if (!pose) {
+    frames.delete("stitch");
+    return;
   }
+  const t = pose.position, q = pose.orientation;
+  frames.set("stitch", new THREE.Matrix4().compose(new THREE.Vector3(t.x, t.y, t.z),
+    new THREE.Quaternion(q.x, q.y, q.z, q.w), new THREE.Vector3(1, 1, 1)));
+  const p = [t.x, t.y, t.z];
+  const moved = !view.stitch || p.some((v, i) => v !== view.stitch.position[i]);
+  view.stitch = { position: p, updates: (view.stitch ? view.stitch.updates : 0) + (moved ? 1 : 0) };
 }
 
 function onScene(msg) {
@@ -131,6 +131,7 @@ function onScene(msg) {
 function onStatus(msg) {
   view.counts.status++;
   view.status = msg;
+  if (msg.has_status) setStitchFrame(msg.has_stitch ? msg.stitch_frame : null);
   const set = (id, text) => { document.getElementById(id).textContent = text; };
   if (msg.has_status) {
     view.instruction = msg.instruction;
@@ -169,7 +170,7 @@ function onLog(msg) {
   while (log.childNodes.length > 6) log.removeChild(log.firstChild);
 }
 
-const handlers = { "/tf": onTf, "/joints": onJoints, "/scene": onScene, "/assist/status": onStatus, "/log": onLog };
+const handlers = { "/joints": onJoints, "/scene": onScene, "/assist/status": onStatus, "/log": onLog };
 
 function connect() {
   const url = `ws://${window.location.host}`;
