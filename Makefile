@@ -1,7 +1,8 @@
 # The project's one entry point. Every target a user needs is here; there is no other build layer.
 #
 #   make            build what `make run` and `make test` need into build/ (not the benchmarks)
-#   make run        the main job: the simulated user study (out/study/; installs what it needs first)
+#   make run        the main job: the simulated user study (out/study/; installs what it needs first);
+#                   STUDY_ARGS="--realtime --subjects 1" runs it live with `suture view` beside it
 #   make test       the layer check, every test binary and the HIL run when QEMU is there; ends
 #                   with "N passed, N failed, N skipped"
 #   make check-layers  fail when a layer includes what it must not (tools/check_layers.py)
@@ -125,8 +126,8 @@ deps:
 	@tools/install_deps.sh
 
 run: check-deps
-	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) msgs-gen
-	$(SUTURE) study --config config/study.json --out out/study
+	@$(MAKE) --no-print-directory -j$(JOBS) $(SUTURE) msgs-gen $(VIEW_WEB_STAMP)
+	@$(call with_live_view,$(SUTURE) study --config config/study.json --out out/study $(STUDY_ARGS))
 	@tools/plot_study.sh out/study
 
 test: check-deps

@@ -17,6 +17,13 @@ VIEW_NPM_DIR := $(BUILD)/view/npm
 VIEW_WEB_DIR := $(BUILD)/view/web
 VIEW_WEB_STAMP := $(VIEW_WEB_DIR)/.built
 
+# make run STUDY_ARGS=--realtime: `suture view` runs beside the live study (it prints its URL) and
+# stops with it. $(1) is the study's command line.
+VIEW_PORT ?= 8765
+with_live_view = if [[ " $(STUDY_ARGS) " == *" --realtime "* ]]; then \
+	  $(SUTURE) view --port $(VIEW_PORT) & view_pid=$$!; trap 'kill $$view_pid 2>/dev/null' EXIT INT TERM; sleep 0.5; \
+	  echo "make run: watch the study live at http://localhost:$(VIEW_PORT)/ (docs/view.md)"; fi; $(1)
+
 .PHONY: view-web view-test view-bench
 view-web: $(VIEW_WEB_STAMP)
 
