@@ -117,6 +117,13 @@ sys.exit(0 if count > 0 and set(first) == {"PSM1/measured_js", "PSM2/measured_js
 PY
 ok "a slave started without masters holds its PSMs still (teleop_idle)"
 
+# suture view finds its page and schemas in share/suture/view and the arms in etc/suture/study.json
+# (it refuses to start without them).
+out=$(run_alone "'$bin' view --duration 0.5 --port $(( 40000 + $$ % 20000 )) --lcm-url 'udpm://239.255.76.67:$(( port + 2 ))?ttl=0'") ||
+  fail "suture view from the install: $out"
+grep -q "config $dest/usr/local/etc/suture/study.json" <<<"$out" || fail "suture view did not take the installed study.json: $out"
+ok "suture view serves the installed page ($(ls "$dest/usr/local/share/suture/view" | tr '\n' ' '))"
+
 # A crash and a restart (Restart=on-failure) in the middle of teleoperation: the master runs on
 # with the operator's hand on the handle and coag held down; a slave killed with SIGKILL and
 # started again comes up holding (teleop_idle: the held pedal is its reference, not a press) and

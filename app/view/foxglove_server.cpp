@@ -28,6 +28,8 @@ const lws_protocols kProtocols[] = {
 
 const lws_protocol_vhost_options kUrdfMime = {nullptr, nullptr, ".urdf", "application/xml"};
 const lws_protocol_vhost_options kMimeTypes = {&kUrdfMime, nullptr, ".mjs", "text/javascript"};
+// Foxglove's and Lichtblick's web apps fetch the URDFs from another origin.
+const lws_protocol_vhost_options kCorsHeader = {nullptr, nullptr, "Access-Control-Allow-Origin:", "*"};
 
 void put_le(uint8_t* at, uint64_t v, int bytes) {
   for (int i = 0; i < bytes; ++i) at[i] = static_cast<uint8_t>(v >> (8 * i));
@@ -81,6 +83,7 @@ bool FoxgloveServer::start(const ServerSettings& settings, const std::vector<Ser
   info.protocols = kProtocols;
   info.mounts = mounts_.get();
   info.user = this;
+  info.headers = &kCorsHeader;
   info.options = LWS_SERVER_OPTION_VALIDATE_UTF8;
   context_ = lws_create_context(&info);
   if (!context_) {

@@ -15,6 +15,7 @@
 #include "core/model/kinematics.h"
 #include "core/model/urdf_loader.h"
 #include "msgs/telemetry.h"
+#include "suture_msgs_fault_t.h"
 #include "suture_msgs_slave_state_t.h"
 
 namespace suture::app::view {
@@ -156,6 +157,37 @@ TEST(ViewState, ADamagedMessageIsRefusedNamingTheChannel) {
   EXPECT_NE(error.find("PSM2/state"), std::string::npos) << error;
   EXPECT_FALSE(s.psm[1].seen);
   EXPECT_EQ(s.undecodable, 1u);
+}
+
+
+TEST(ViewState, AFaultIsShownWhileActiveAndLoggedWhenRaisedAndCleared) {
+  static ViewState s;
+  suture_msgs_fault_t f{};
+  f.source = SUTURE_MSGS_FAULT_T_SOURCE_BUS;
+  f.code = 1;
+  f.arm = -1;
+  f.active = 1;
+  msgs::set_fault_text(f, "MTMR/state lost: 63.0 ms old (limit 50.0): slaves hold, assist paused");
+  std::vector<uint8_t> bytes(static_cast<size_t>(suture_msgs_fault_t_encoded_size(&f)));
+  auto feed = [&] {
+    ASSERT_EQ(suture_msgs_fault_t_encode(bytes.data(), 0, static_cast<int>(bytes.size()), &f), static_cast<int>(bytes.size()));
+    std::string error;
+    ASSERT_TRUE(ingest(&s, "slave/faults", bytes.data(), bytes.size(), 1, &error)) << error;
+  };
+  feed();
+  nlohmann::json status = compose_assist_status(s, 1);
+  ASSERT_EQ(status["active_faults"].size(), 1u);
+  EXPECT_EQ(status["active_faults"][0]["text"], "MTMR/state lost: 63.0 ms old (limit 50.0): slaves hold, assist paused");
+  EXPECT_EQ(status["active_faults"][0]["channel"], "slave/faults");
+  ASSERT_FALSE(s.log.empty());
+  EXPECT_EQ(s.log.back().level, 4);
+  EXPECT_NE(s.log.back().message.find("bus fault 1 raised"), std::string::npos) << s.log.back().message;
+  f.active = 0;
+  msgs::set_fault_text(f, "MTMR/state: hold released");
+  feed();
+  EXPECT_TRUE(compose_assist_status(s, 2)["active_faults"].empty());
+  EXPECT_EQ(s.log.back().level, 2);
+  EXPECT_NE(s.log.back().message.find("cleared"), std::string::npos) << s.log.back().message;
 }
 
 }  // namespace
