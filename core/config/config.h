@@ -1,22 +1,14 @@
-// The configuration of one run: a JSON file read once at start-up into a plain struct.
+// The core's configuration: a JSON file read once at start-up into a plain struct.
 //
-// One table of key descriptors (config_keys.cpp, kKeys) is the only place a key is defined: its
-// JSON-pointer path, type, default or requirement, range, unit and a one-line doc. The parser
-// (config_parser.cpp) validates JSON text against that table and fills suture::Config; the
-// messages are worded in config_messages.cpp; print_config_keys_markdown() (config_markdown.cpp)
-// prints the same table for docs/configuration.md (a unit test keeps the two equal). Reading the
-// file is the app's (app/config_file.h, load_config): core/ does no file I/O.
+// The table engine (config_table.h: rows, sections, the parser in config_parser.cpp, the
+// messages in config_messages.cpp, the Markdown generator in config_markdown.cpp) reads the file;
+// the core's rows are kKeys in config_keys.cpp: a key's JSON-pointer path, type, default or
+// requirement, range, unit and a one-line doc. print_config_keys_markdown() prints the table for
+// docs/configuration.md (a unit test keeps the two equal). Reading the file is the app's
+// (app/config_file.h, load_config): core/ does no file I/O.
 //
 // Config is plain data (fixed-size char arrays, no pointers, no heap), so it can be copied into
 // the real-time side as it is. Parsing allocates: start-up only.
-//
-// Errors are one line each, every one of them reported, never just the first:
-//   run.json: /loop/rate_hz: 20 is out of range: expected a number in [50, 5000] Hz
-//   run.json: /arms/PSM3: unknown key (expected one of: MTMR, MTML, PSM1, PSM2)
-//   run.json: /arms/PSM1/urdf: required key is missing (expected a path string of 1 to 255
-//             bytes; required when /arms/PSM1/present is true)
-//   run.json:7:15: JSON syntax error: syntax error while parsing object key - ...
-// Duplicate keys are errors too. A syntax error stops the parse, so it is reported alone.
 //
 // Adding a key: add a field below (with the same default as the table) and one row to kKeys
 // in config_keys.cpp, then regenerate docs/configuration.md (see that file). A new section such as
@@ -29,13 +21,13 @@
 #include <utility>
 #include <vector>
 
+#include "core/config/config_table.h"
 #include "hal/hal.h"
 
 namespace suture {
 
 constexpr int kConfigPathLength = 256;   // file paths, NUL included
 constexpr int kConfigNameLength = 64;    // frame names and other short strings, NUL included
-constexpr int kConfigMaxArrayLength = 16;
 
 // ---------------------------------------------------------------------------------------------
 // The arms. Index into Config::arms with these; the order is fixed.
@@ -337,26 +329,10 @@ struct Config {
 };
 
 // ---------------------------------------------------------------------------------------------
-// Errors: start-up only, allocation is fine. Messages are appended, one line each (no '\n').
-struct ConfigErrors {
-  std::vector<std::string> messages;
+// The core's rows (config_keys.cpp), their paths from the root of the file.
+ConfigRows<Config> core_config_rows();
 
-  bool empty() const { return messages.empty(); }
-  size_t size() const { return messages.size(); }
-  void add(std::string message) { messages.push_back(std::move(message)); }
-  // Every message on its own line.
-  void print(FILE* stream) const;
-};
-
-// Messages of one kind (duplicate keys, unknown keys, invalid values, missing keys) listed
-// before the rest of that kind are summed up in one line "... and N more ...".
-constexpr int kConfigMessagesPerKind = 20;
-
-// Validates JSON text and fills *out (the file itself is read by app/config_file.h's
-// load_config). `file_label` names the source in messages; `base_dir` is the directory relative
-// paths resolve against (null or "" leaves them as written). Returns true and fills *out on
-// success. On failure returns false, leaves *out untouched and appends every error (see
-// kConfigMessagesPerKind) to *errors. `out` and `errors` may be null. Never throws.
+// Validates JSON text holding only the core's keys and fills *out (see parse_config_sections).
 bool parse_config_text(const char* text, const char* file_label, const char* base_dir, Config* out,
                        ConfigErrors* errors);
 
@@ -368,35 +344,7 @@ using ConfigFileLoader = bool (*)(const char* path, Config* out, ConfigErrors* e
 std::string config_keys_markdown();
 void print_config_keys_markdown(FILE* stream);
 
-// ---------------------------------------------------------------------------------------------
-// The table itself, for tools and tests. Not needed to read a configuration.
-enum class ConfigType : uint8_t {
-  kBool,
-  kInteger,      // a JSON integer (no fraction, no exponent); the field is an int
-  kNumber,       // any JSON number; the field is a double
-  kString,       // the field is a char array
-  kPath,         // a string naming a file; relative ones resolve against the config's directory
-  kEnum,         // a string among enum_values; the field is a 32-bit enum, index = value
-  kNumberArray,  // exactly array_length numbers; the field is double[array_length]
-};
-
-struct ConfigKey {
-  const char* path;            // JSON pointer, e.g. "/arms/PSM1/urdf"
-  ConfigType type;
-  const char* default_json;    // the default as JSON text; null = no default (see required_*)
-  bool required;               // must be present in the file
-  const char* required_if;     // or: must be present when this bool key is true
-  double min;                  // inclusive; NaN = unbounded. Strings: length in bytes.
-  double max;                  //   Arrays: each element.
-  int array_length;            // kNumberArray only
-  const char* const* enum_values;  // kEnum only; null-terminated
-  const char* unit;            // "" = none
-  const char* doc;             // one line
-  void* (*field)(Config&);     // where the value goes
-  int capacity;                // kString/kPath: size of the char array, NUL included
-};
-
-// The table, in the order of the documentation.
+// The core's rows, for tools and tests. Not needed to read a configuration.
 const ConfigKey* config_keys(int* count);
 
 }  // namespace suture

@@ -1,13 +1,14 @@
-// Building rows of the configuration's key table (config_keys.cpp): one typed builder per
-// ConfigType. BIND(T, member) names a Config member and checks at compile time that it has type
-// T, so a row cannot write a double into an int. Start-up only.
+// Building rows of a configuration section (config_table.h): one typed builder per ConfigType.
+// BIND_IN(Section, T, member) names a member of the section's struct and checks at compile time
+// that it has type T, so a row cannot write a double into an int. A rows file defines its own
+// short BIND(T, member) over its section. Start-up only.
 #pragma once
 
 #include <cstdint>
 #include <limits>
 #include <type_traits>
 
-#include "core/config/config.h"
+#include "core/config/config_table.h"
 
 namespace suture::config_rows {
 
@@ -17,20 +18,20 @@ constexpr double kIntMax = static_cast<double>(std::numeric_limits<int>::max());
 
 template <typename T>
 struct Bind {
-  void* (*field)(Config&);
+  void* (*field)(void*);
   int capacity;
 };
-#define BIND(T, member)                                                       \
-  Bind<T> {                                                                   \
-    [](Config& c) -> void* {                                                  \
-      std::add_pointer_t<T> typed = &c.member;                                                 \
-      return typed;                                                           \
-    },                                                                        \
-        static_cast<int>(sizeof(T))                                           \
+#define BIND_IN(Section, T, member)                                  \
+  ::suture::config_rows::Bind<T> {                                   \
+    [](void* section) -> void* {                                     \
+      std::add_pointer_t<T> typed = &static_cast<Section*>(section)->member; \
+      return typed;                                                  \
+    },                                                               \
+        static_cast<int>(sizeof(T))                                  \
   }
 
 inline ConfigKey make_key(const char* path, ConfigType type, const char* default_json, double min,
-                   double max, const char* unit, const char* doc, void* (*field)(Config&),
+                   double max, const char* unit, const char* doc, void* (*field)(void*),
                    int capacity) {
   ConfigKey k{};
   k.path = path;

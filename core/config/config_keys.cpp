@@ -4,11 +4,15 @@
 #include "core/config/config.h"
 #include "core/config/config_key_rows.h"
 
+#include <cstdio>
+#include <string>
+
 namespace suture {
 
 namespace {
 
 using namespace config_rows;
+#define BIND(T, member) BIND_IN(Config, T, member)
 
 const char* const kHalBackendNames[] = {"sim", "socketcan", "fpga", nullptr};
 const char* const kCanSlaveModeNames[] = {"position", "velocity", nullptr};
@@ -359,6 +363,28 @@ const char* hal_backend_name(HalBackend backend) {
 const ConfigKey* config_keys(int* count) {
   if (count) *count = kKeyCount;
   return kKeys;
+}
+
+ConfigRows<Config> core_config_rows() { return ConfigRows<Config>{kKeys, kKeyCount}; }
+
+bool parse_config_text(const char* text, const char* file_label, const char* base_dir, Config* out,
+                       ConfigErrors* errors) {
+  Config parsed;
+  const ConfigSection section = bind_config_section("", core_config_rows(), &parsed);
+  if (!parse_config_sections(text, file_label, base_dir, &section, 1, errors)) return false;
+  snprintf(parsed.source_file, sizeof parsed.source_file, "%s", file_label ? file_label : "<config>");
+  if (out) *out = parsed;
+  return true;
+}
+
+std::string config_keys_markdown() {
+  const ConfigSection section = bind_config_section<Config>("", core_config_rows(), nullptr);
+  return config_sections_markdown(&section, 1);
+}
+
+void print_config_keys_markdown(FILE* stream) {
+  const std::string s = config_keys_markdown();
+  fwrite(s.data(), 1, s.size(), stream);
 }
 
 }  // namespace suture

@@ -1,5 +1,6 @@
-// The key table as the Markdown table of docs/configuration.md (a unit test keeps the two equal).
-#include "core/config/config.h"
+// The sections' keys as the Markdown table of docs/configuration.md (a unit test keeps the two
+// equal).
+#include "core/config/config_table.h"
 
 #include <cmath>
 #include <cstdio>
@@ -35,9 +36,10 @@ std::string md_type(const ConfigKey& k) {
   return "?";
 }
 
-std::string md_default(const ConfigKey& k) {
+std::string md_default(const BoundConfigKey& b) {
+  const ConfigKey& k = *b.key;
   if (k.required) return "**required**";
-  if (k.required_if) return std::string("required if `") + k.required_if + "`";
+  if (k.required_if) return "required if `" + b.required_if + "`";
   if (k.default_json) return std::string("`") + k.default_json + "`";
   return "";
 }
@@ -67,15 +69,13 @@ std::string md_range(const ConfigKey& k) {
   return "";
 }
 
-std::string keys_markdown() {
+std::string keys_markdown(const ConfigSection* sections, int section_count) {
   std::string s;
   s += "| Key | Type | Default | Range | Unit | Description |\n";
   s += "|---|---|---|---|---|---|\n";
-  int count = 0;
-  const ConfigKey* keys = config_keys(&count);
-  for (int i = 0; i < count; ++i) {
-    const ConfigKey& k = keys[i];
-    s += "| `" + md_escape(k.path) + "` | " + md_type(k) + " | " + md_escape(md_default(k)) +
+  for (const BoundConfigKey& b : config_section_keys(sections, section_count)) {
+    const ConfigKey& k = *b.key;
+    s += "| `" + md_escape(b.path) + "` | " + md_type(k) + " | " + md_escape(md_default(b)) +
          " | " + md_escape(md_range(k)) + " | " + md_escape(k.unit) + " | " + md_escape(k.doc) +
          " |\n";
   }
@@ -84,17 +84,12 @@ std::string keys_markdown() {
 
 }  // namespace
 
-std::string config_keys_markdown() {
+std::string config_sections_markdown(const ConfigSection* sections, int count) {
   try {
-    return keys_markdown();
+    return keys_markdown(sections, count);
   } catch (...) {
     return std::string();
   }
-}
-
-void print_config_keys_markdown(FILE* stream) {
-  std::string s = config_keys_markdown();
-  fwrite(s.data(), 1, s.size(), stream);
 }
 
 }  // namespace suture

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "core/config/config.h"
+#include "core/config/config_table.h"
 
 namespace suture::config_text {
 

@@ -1,12 +1,14 @@
-// The configuration parser: validates JSON text against the key table (config_keys()) and fills
-// Config, reporting every error (config.h). Start-up only. No exception leaves this file.
-#include "core/config/config.h"
+// The configuration parser: validates JSON text against the rows of the sections it is given and
+// fills their structs, reporting every error (config_table.h). Start-up only. No exception
+// leaves this file.
+#include "core/config/config_table.h"
 
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
@@ -26,30 +28,25 @@ using namespace config_text;
 using config_rows::kIntMax;
 using config_rows::kIntMin;
 
-const ConfigKey* keys() { return config_keys(nullptr); }
-int key_count() {
-  int count = 0;
-  config_keys(&count);
-  return count;
-}
-
 bool starts_with(const std::string& s, const std::string& prefix) {
   return s.compare(0, prefix.size(), prefix) == 0;
 }
 
-// The table by path, and every section ("" = root) with the distinct names one level below it
-// in table order, built once: a file's every key is looked up, so a scan of the table per key
-// would cost keys x table.
+// The sections' rows by full path, and every section ("" = root) with the distinct names one
+// level below it in table order, built once per parse: a file's every key is looked up, so a
+// scan of the table per key would cost keys x table.
 struct KeyIndex {
+  std::vector<BoundConfigKey> keys;
   std::unordered_map<std::string, int> index_of_path;
   std::unordered_map<std::string, std::vector<std::string>> children_of_section;
 };
 
-KeyIndex build_key_index() {
+KeyIndex build_key_index(const ConfigSection* sections, int count) {
   KeyIndex index;
-  for (int i = 0; i < key_count(); ++i) {
-    const std::string path = keys()[i].path;
-    index.index_of_path.emplace(path, i);
+  index.keys = config_section_keys(sections, count);
+  for (size_t i = 0; i < index.keys.size(); ++i) {
+    const std::string& path = index.keys[i].path;
+    index.index_of_path.emplace(path, static_cast<int>(i));
     for (size_t slash = path.find('/'); slash != std::string::npos;) {
       size_t next = path.find('/', slash + 1);
       std::vector<std::string>& names = index.children_of_section[path.substr(0, slash)];
@@ -62,37 +59,34 @@ KeyIndex build_key_index() {
   return index;
 }
 
-const KeyIndex& key_index() {
-  static const KeyIndex index = build_key_index();
-  return index;
-}
-
-int find_key(const std::string& path) {
-  const auto& paths = key_index().index_of_path;
-  auto it = paths.find(path);
-  return it == paths.end() ? -1 : it->second;
-}
-
-// The distinct names one level below `pointer` ("" = root), in table order.
-const std::vector<std::string>& children_of(const std::string& pointer) {
-  static const std::vector<std::string> kNone;
-  const auto& sections = key_index().children_of_section;
-  auto it = sections.find(pointer);
-  return it == sections.end() ? kNone : it->second;
-}
-
-bool is_section(const std::string& pointer) { return !children_of(pointer).empty(); }
+// One section's struct while the file is read: default-constructed, copied to the target only
+// when the whole file is valid.
+struct SectionStorage {
+  std::unique_ptr<std::max_align_t[]> bytes;
+  void* data() const { return bytes.get(); }
+};
 
 class Parser {
  public:
-  Parser(const char* label, const char* base_dir, ConfigErrors* errors)
+  Parser(const char* label, const char* base_dir, const ConfigSection* sections, int section_count,
+         ConfigErrors* errors)
       : label_(label ? label : "<config>"),
         base_dir_(base_dir ? base_dir : ""),
         errors_(errors),
-        seen_(key_count(), false),
-        bad_(key_count(), false) {}
+        sections_(sections),
+        section_count_(section_count),
+        index_(build_key_index(sections, section_count)),
+        seen_(index_.keys.size(), false),
+        bad_(index_.keys.size(), false) {
+    for (int i = 0; i < section_count; ++i) {
+      const size_t words = (sections[i].size + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t);
+      SectionStorage storage{std::make_unique<std::max_align_t[]>(words > 0 ? words : 1)};
+      sections[i].reset(storage.data());
+      storage_.push_back(std::move(storage));
+    }
+  }
 
-  bool run(const char* text, Config* out) {
+  bool run(const char* text) {
     Json doc;
     if (!parse_json(text, &doc)) return false;
     if (!doc.is_object()) {
@@ -106,8 +100,9 @@ class Parser {
     check_required();
     summarize(Kind::kMissing);
     if (error_count_ > 0) return false;
-    snprintf(config_.source_file, sizeof config_.source_file, "%s", label_.c_str());
-    if (out) *out = config_;
+    for (int i = 0; i < section_count_; ++i) {
+      if (sections_[i].target) memcpy(sections_[i].target, storage_[i].data(), sections_[i].size);
+    }
     return true;
   }
 
@@ -238,6 +233,24 @@ class Parser {
     return true;
   }
 
+  int key_count() const { return static_cast<int>(index_.keys.size()); }
+  const ConfigKey& key(int i) const { return *index_.keys[static_cast<size_t>(i)].key; }
+  const std::string& path_of(int i) const { return index_.keys[static_cast<size_t>(i)].path; }
+  void* field_of(int i) const {
+    return key(i).field(storage_[static_cast<size_t>(index_.keys[static_cast<size_t>(i)].section)].data());
+  }
+  int find_key(const std::string& path) const {
+    auto it = index_.index_of_path.find(path);
+    return it == index_.index_of_path.end() ? -1 : it->second;
+  }
+  // The distinct names one level below `pointer` ("" = root), in table order.
+  const std::vector<std::string>& children_of(const std::string& pointer) const {
+    static const std::vector<std::string> kNone;
+    auto it = index_.children_of_section.find(pointer);
+    return it == index_.children_of_section.end() ? kNone : it->second;
+  }
+  bool is_section(const std::string& pointer) const { return !children_of(pointer).empty(); }
+
   void walk(const Json& object, const std::string& pointer) {
     auto order = key_order_.find(pointer);
     if (order == key_order_.end()) return;
@@ -249,7 +262,7 @@ class Parser {
       int index = find_key(child);
       if (index >= 0) {
         seen_[index] = true;
-        if (!apply(keys()[index], value, child, /*from_default=*/false)) bad_[index] = true;
+        if (!apply(index, value, child, /*from_default=*/false)) bad_[index] = true;
       } else if (is_section(child)) {
         if (value.is_object()) {
           walk(value, child);
@@ -265,7 +278,7 @@ class Parser {
     }
   }
 
-  bool under_broken_section(const char* path) const {
+  bool under_broken_section(const std::string& path) const {
     for (const std::string& b : broken_) {
       if (starts_with(path, b + "/")) return true;
     }
@@ -274,38 +287,40 @@ class Parser {
 
   void apply_defaults() {
     for (int i = 0; i < key_count(); ++i) {
-      const ConfigKey& k = keys()[i];
+      const ConfigKey& k = key(i);
       if (seen_[i] || !k.default_json) continue;
       Json value;
       try {
         value = Json::parse(k.default_json);
       } catch (const Json::exception&) {
-        error(k.path, std::string("internal error: the table's default is not JSON: ") +
-                          k.default_json);
+        error(path_of(i), std::string("internal error: the table's default is not JSON: ") +
+                              k.default_json);
         continue;
       }
-      if (!apply(k, value, k.path, /*from_default=*/true)) bad_[i] = true;
+      if (!apply(i, value, path_of(i), /*from_default=*/true)) bad_[i] = true;
     }
   }
 
   void check_required() {
     for (int i = 0; i < key_count(); ++i) {
-      const ConfigKey& k = keys()[i];
-      if (seen_[i] || under_broken_section(k.path)) continue;
+      const ConfigKey& k = key(i);
+      const std::string& path = path_of(i);
+      if (seen_[i] || under_broken_section(path)) continue;
       if (k.required) {
-        error(k.path, "required key is missing (expected " + expectation(k) + ")", Kind::kMissing);
+        error(path, "required key is missing (expected " + expectation(k) + ")", Kind::kMissing);
       } else if (k.required_if) {
-        int c = find_key(k.required_if);
-        if (c < 0 || keys()[c].type != ConfigType::kBool) {
-          error(k.path, std::string("internal error: required_if names no bool key: ") +
-                            k.required_if);
+        const std::string& condition = index_.keys[static_cast<size_t>(i)].required_if;
+        int c = find_key(condition);
+        if (c < 0 || key(c).type != ConfigType::kBool ||
+            index_.keys[static_cast<size_t>(c)].section != index_.keys[static_cast<size_t>(i)].section) {
+          error(path, "internal error: required_if names no bool key of its section: " + condition);
           continue;
         }
         if (bad_[c]) continue;  // already reported; its value is unknown
-        if (*static_cast<bool*>(keys()[c].field(config_))) {
-          error(k.path,
+        if (*static_cast<bool*>(field_of(c))) {
+          error(path,
                 "required key is missing (expected " + expectation(k) + "; required when " +
-                    k.required_if + " is true)",
+                    condition + " is true)",
                 Kind::kMissing);
         }
       }
@@ -319,13 +334,14 @@ class Parser {
   }
 
   // Validates `value` against `k` and stores it. Errors name `pointer`.
-  bool apply(const ConfigKey& k, const Json& value, const std::string& pointer, bool from_default) {
+  bool apply(int index, const Json& value, const std::string& pointer, bool from_default) {
+    const ConfigKey& k = key(index);
     const std::string prefix = from_default ? "internal error in the table's default: " : "";
     auto fail = [&](const std::string& what) {
       error(pointer, prefix + what);
       return false;
     };
-    void* field = k.field(config_);
+    void* field = field_of(index);
     switch (k.type) {
       case ConfigType::kBool:
         if (!value.is_boolean()) return fail("expected " + expectation(k) + ", " + got(value));
@@ -426,7 +442,10 @@ class Parser {
   std::string label_;
   std::string base_dir_;
   ConfigErrors* errors_;
-  Config config_;
+  const ConfigSection* sections_;
+  int section_count_;
+  KeyIndex index_;
+  std::vector<SectionStorage> storage_;
   std::vector<bool> seen_;
   std::vector<bool> bad_;
   std::vector<std::string> broken_;  // sections that were not objects
@@ -438,16 +457,28 @@ class Parser {
 
 }  // namespace
 
-bool parse_config_text(const char* text, const char* file_label, const char* base_dir, Config* out,
-                       ConfigErrors* errors) {
+std::vector<BoundConfigKey> config_section_keys(const ConfigSection* sections, int count) {
+  std::vector<BoundConfigKey> keys;
+  for (int s = 0; s < count; ++s) {
+    const std::string prefix = sections[s].prefix ? sections[s].prefix : "";
+    for (int i = 0; i < sections[s].key_count; ++i) {
+      const ConfigKey& k = sections[s].keys[i];
+      keys.push_back(BoundConfigKey{prefix + k.path, k.required_if ? prefix + k.required_if : std::string(), &k, s});
+    }
+  }
+  return keys;
+}
+
+bool parse_config_sections(const char* text, const char* file_label, const char* base_dir,
+                           const ConfigSection* sections, int count, ConfigErrors* errors) {
   const char* label = file_label ? file_label : "<config>";
   try {
     if (!text) {
       if (errors) errors->add(std::string(label) + ": no text");
       return false;
     }
-    Parser parser(label, base_dir, errors);
-    return parser.run(text, out);
+    Parser parser(label, base_dir, sections, count, errors);
+    return parser.run(text);
   } catch (const std::exception& e) {
     try {
       if (errors) errors->add(std::string(label) + ": internal error: " + e.what());

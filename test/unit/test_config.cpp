@@ -135,8 +135,8 @@ TEST(Config, TableDefaultsEqualStructInitializers) {
   for (int i = 0; i < count; ++i) {
     const ConfigKey& k = keys[i];
     if (!k.default_json) continue;
-    const void* a = k.field(parsed);
-    const void* b = k.field(initial);
+    const void* a = k.field(&parsed);
+    const void* b = k.field(&initial);
     size_t size = 0;
     switch (k.type) {
       case ConfigType::kBool: size = sizeof(bool); break;
