@@ -1,4 +1,5 @@
 #include "app/backends.h"
+#include "app/run_config.h"
 
 #include <cmath>
 
@@ -11,20 +12,20 @@ namespace {
 
 // Each backend's own configuration, filled once at start-up (plain data; open() copies what it
 // keeps). Static: a backend configuration is large (the FPGA calibration of four arms).
-bool make_sim_config(const Config& config, const void** out, std::string* error) {
+bool make_sim_config(const RunConfig& config, const void** out, std::string* error) {
   static sim::SimBackendConfig sim_config;
   sim_config = sim::sim_backend_config_from(config);
   sim_config.with_world = config.sim.world;
   *out = &sim_config;
   return true;
 }
-bool make_fpga_config(const Config& config, const void** out, std::string* error) {
+bool make_fpga_config(const RunConfig& config, const void** out, std::string* error) {
   static fpga::FpgaBackendConfig fpga_config;
   fpga_config = fpga::fpga_backend_config_from(config);
   *out = &fpga_config;
   return true;
 }
-bool make_socketcan_config(const Config& config, const void** out, std::string* error) {
+bool make_socketcan_config(const RunConfig& config, const void** out, std::string* error) {
   static can::CanBackendConfig can_config;
   if (!can::can_backend_config_from(config, &can_config, error)) return false;
   *out = &can_config;
@@ -40,7 +41,7 @@ struct BackendRow {
   HalBackend id;                   // the /hal/backend value that picks it
   const hal_methods* methods;
   // The backend's own configuration from the run's; false with *error naming the key.
-  bool (*make_config)(const Config& config, const void** backend_config, std::string* error);
+  bool (*make_config)(const RunConfig& config, const void** backend_config, std::string* error);
   void* (*typed)(hal_backend* backend);  // the backend's own object, for tools and tests
 };
 
@@ -52,7 +53,7 @@ const BackendRow kBackends[] = {
 
 // What the run asks of the backend that it cannot do: an arm it does not drive, or a loop
 // period outside its range. "" when it can.
-std::string capability_mismatch(const Config& config, const hal_capabilities& caps) {
+std::string capability_mismatch(const RunConfig& config, const hal_capabilities& caps) {
   for (int a = 0; a < kArmCount; ++a) {
     if (config.arms[a].present && !(caps.arms & (1u << a))) {
       return std::string("/arms/") + arm_name(a) + "/present is true but the backend does not drive " + arm_name(a);
@@ -69,7 +70,7 @@ std::string capability_mismatch(const Config& config, const hal_capabilities& ca
 
 }  // namespace
 
-bool open_backend(const Config& config, OpenedBackend* out, std::string* error) {
+bool open_backend(const RunConfig& config, OpenedBackend* out, std::string* error) {
   for (const BackendRow& row : kBackends) {
     if (row.id != config.hal.backend) continue;
     const char* name = hal_backend_name(row.id);

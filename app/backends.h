@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "hal/hal.h"
 
 namespace suture::app {
@@ -15,7 +15,7 @@ struct OpenedBackend {
 };
 
 // Opens the backend the configuration names. false with *error saying which and why.
-bool open_backend(const Config& config, OpenedBackend* out, std::string* error);
+bool open_backend(const RunConfig& config, OpenedBackend* out, std::string* error);
 void close_backend(OpenedBackend& backend);
 
 }  // namespace suture::app

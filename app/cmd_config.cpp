@@ -7,6 +7,7 @@
 #include <string>
 
 #include "app/commands.h"
+#include "app/run_config.h"
 #include "app/config_file.h"
 #include "app/install_paths.h"
 #include "core/robot/arm_set.h"
@@ -33,7 +34,7 @@ int check(int argc, char** argv) {
       return 2;
     }
   }
-  static Config config;
+  static RunConfig config;
   ConfigErrors errors;
   if (!load_config(path.c_str(), &config, &errors)) {
     errors.print(stderr);
@@ -70,7 +71,7 @@ int realtime(int argc, char** argv) {
     std::fputs(kUsage, stderr);
     return 2;
   }
-  static Config config;
+  static RunConfig config;
   ConfigErrors errors;
   if (!load_config(path.c_str(), &config, &errors)) {
     errors.print(stderr);

@@ -16,7 +16,7 @@
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_setup.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
 #include "hal/monotonic_clock.h"
@@ -73,7 +73,7 @@ int demo_command(int argc, char** argv) {
       return 2;
     }
   }
-  static Config config;
+  static RunConfig config;
   ConfigErrors errors;
   if (!load_config(config_path, &config, &errors)) {
     errors.print(stderr);

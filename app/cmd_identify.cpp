@@ -11,7 +11,7 @@
 
 #include "app/commands.h"
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/model/friction_file.h"
 #include "core/model/friction_identification.h"
 #include "core/robot/arm_set.h"
@@ -66,7 +66,7 @@ bool parse(int argc, char** argv, Options* o) {
   return true;
 }
 
-bool load(const char* path, Config* config) {
+bool load(const char* path, RunConfig* config) {
   ConfigErrors errors;
   if (load_config(path, config, &errors)) return true;
   errors.print(stderr);
@@ -74,7 +74,7 @@ bool load(const char* path, Config* config) {
 }
 
 int excite(const Options& o) {
-  static Config config;
+  static RunConfig config;
   if (!load(o.config, &config)) return 1;
   if (config.hal.backend != HalBackend::kSim) {
     std::fprintf(stderr, "suture identify excite: %s: /hal/backend must be \"sim\" (a real arm's excitation is its own)\n",
@@ -138,7 +138,7 @@ int excite(const Options& o) {
 }
 
 int friction(const Options& o) {
-  static Config config;
+  static RunConfig config;
   if (!load(o.config, &config)) return 1;
   static ArmSet arms;
   std::string error;

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "app/backends.h"
+#include "app/run_config.h"
 #include "app/commands.h"
 #include "app/lcm_process.h"
 #include "app/master_side.h"
@@ -29,7 +30,7 @@ int master_command(int argc, char** argv) {
   ProcessOptions options;
   const int parsed = parse_process_options("master", kUsage, argc, argv, &options);
   if (parsed >= 0) return parsed;
-  static Config config;
+  static RunConfig config;
   if (!load_process_config("master", options, &config)) return 1;
   config.sim.realtime = true;  // two processes meet on the wall clock
   config.sim.world = false;    // the world is the slave side's

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/commands.h"
+#include "app/run_config.h"
 #include "app/config_file.h"
 #include "app/realtime.h"
 #include "app/rt_check.h"
@@ -240,7 +241,7 @@ int rt_check_command(int argc, char** argv) {
     }
   }
   if (config_path) {
-    static Config config;
+    static RunConfig config;
     ConfigErrors errors;
     if (!load_config(config_path, &config, &errors)) {
       errors.print(stderr);

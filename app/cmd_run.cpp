@@ -5,6 +5,7 @@
 #include <string>
 
 #include "app/backends.h"
+#include "app/run_config.h"
 #include "app/commands.h"
 #include "app/lcm_process.h"
 #include "app/realtime.h"
@@ -50,7 +51,7 @@ int run_command(int argc, char** argv) {
   ProcessOptions options;
   const int parsed = parse_process_options("run", kUsage, argc, argv, &options);
   if (parsed >= 0) return parsed;
-  static Config config;
+  static RunConfig config;
   if (!load_process_config("run", options, &config)) return 1;
   static ArmSet arms;
   static AssistController assist;

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "app/backends.h"
+#include "app/run_config.h"
 #include "app/commands.h"
 #include "app/lcm_process.h"
 #include "app/realtime.h"
@@ -29,7 +30,7 @@ int slave_command(int argc, char** argv) {
   ProcessOptions options;
   const int parsed = parse_process_options("slave", kUsage, argc, argv, &options);
   if (parsed >= 0) return parsed;
-  static Config config;
+  static RunConfig config;
   if (!load_process_config("slave", options, &config)) return 1;
   config.sim.realtime = true;  // two processes meet on the wall clock
   static ArmSet arms;          // all four models: the assist reads the masters from their joints
@@ -41,7 +42,7 @@ int slave_command(int argc, char** argv) {
     std::fprintf(stderr, "suture slave: %s\n", error.c_str());
     return 1;
   }
-  static Config hal_config;
+  static RunConfig hal_config;
   hal_config = config;
   hal_config.arms[HAL_ARM_MTMR].present = hal_config.arms[HAL_ARM_MTML].present = false;
   static msgs::Bus bus;

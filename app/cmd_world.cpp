@@ -10,7 +10,7 @@
 #include "app/commands.h"
 #include "app/config_file.h"
 #include "app/world_motion.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "sim_hal/sim_backend.h"
 #include "sim_hal/world.h"
 
@@ -169,7 +169,7 @@ int world_command(int argc, char** argv) {
   int exit_code = 0;
   if (!parse_options(argc, argv, &options, &exit_code)) return exit_code;
 
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   if (!load_config(options.config, &config, &errors)) {
     errors.print(stderr);

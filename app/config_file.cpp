@@ -1,5 +1,6 @@
 // Reading the configuration file (config_file.h).
 #include "app/config_file.h"
+#include "app/run_config.h"
 
 #include <unistd.h>
 
@@ -12,7 +13,7 @@
 
 namespace suture {
 
-bool load_config(const char* path, Config* out, ConfigErrors* errors) {
+bool load_config(const char* path, RunConfig* out, ConfigErrors* errors) {
   try {
     if (!path || !*path) {
       if (errors) errors->add("<config>: no configuration file given");

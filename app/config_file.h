@@ -2,7 +2,7 @@
 // touch (core/config parses text; docs/ARCHITECTURE.md, layers). Start-up only.
 #pragma once
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 
 namespace suture {
 
@@ -15,6 +15,6 @@ constexpr size_t kConfigMaxFileBytes = 1024 * 1024;
 // Returns true and fills *out on success. On failure returns false, leaves *out untouched and
 // appends every error (see kConfigMessagesPerKind) to *errors. `out` and `errors` may be null
 // (validate only / discard). Never throws.
-bool load_config(const char* path, Config* out, ConfigErrors* errors);
+bool load_config(const char* path, RunConfig* out, ConfigErrors* errors);
 
 }  // namespace suture

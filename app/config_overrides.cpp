@@ -1,5 +1,6 @@
 // `--set KEY=VALUE` (config_overrides.h).
 #include "app/config_overrides.h"
+#include "app/run_config.h"
 
 #include <unistd.h>
 
@@ -18,11 +19,15 @@ namespace {
 
 using Json = nlohmann::json;
 
+// Every key of a run (run_config.h), listed once.
+const std::vector<BoundConfigKey>& all_keys() {
+  static const std::vector<BoundConfigKey> keys = run_config_keys();
+  return keys;
+}
+
 const ConfigKey* find_key(const std::string& path) {
-  int count = 0;
-  const ConfigKey* keys = config_keys(&count);
-  for (int i = 0; i < count; ++i) {
-    if (path == keys[i].path) return &keys[i];
+  for (const BoundConfigKey& k : all_keys()) {
+    if (path == k.path) return k.key;
   }
   return nullptr;
 }
@@ -30,12 +35,10 @@ const ConfigKey* find_key(const std::string& path) {
 // The distinct names one level below `section` ("" = the root) in table order; empty when
 // `section` is no section of the table.
 std::vector<std::string> names_below(const std::string& section) {
-  int count = 0;
-  const ConfigKey* keys = config_keys(&count);
   std::vector<std::string> names;
   const std::string prefix = section + "/";
-  for (int i = 0; i < count; ++i) {
-    const std::string path = keys[i].path;
+  for (const BoundConfigKey& k : all_keys()) {
+    const std::string& path = k.path;
     if (path.compare(0, prefix.size(), prefix) != 0) continue;
     const std::string name = path.substr(prefix.size(), path.find('/', prefix.size()) - prefix.size());
     bool listed = false;
@@ -123,9 +126,9 @@ bool parse_config_override(const std::string& text, ConfigOverride* out, std::st
 }
 
 ConfigLoadFailure load_config_with_overrides(const char* path, const std::vector<ConfigOverride>& overrides,
-                                             Config* out, std::string* effective_text, ConfigErrors* errors) {
+                                             RunConfig* out, std::string* effective_text, ConfigErrors* errors) {
   try {
-    Config from_file;
+    RunConfig from_file;
     if (!load_config(path, &from_file, errors)) return ConfigLoadFailure::kFile;
     std::string text;
     if (!read_text(path, &text)) {
@@ -169,7 +172,7 @@ ConfigLoadFailure load_config_with_overrides(const char* path, const std::vector
     // requires (an arm made present without its model).
     const std::string effective = document.dump();
     const std::string label = std::string(path) + " with --set";
-    Config config;
+    RunConfig config;
     if (!parse_config_text(effective.c_str(), label.c_str(), base_dir.c_str(), &config, errors)) {
       return ConfigLoadFailure::kOverride;
     }

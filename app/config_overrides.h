@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 
 namespace suture {
 
@@ -33,6 +33,6 @@ enum class ConfigLoadFailure { kNone, kFile, kOverride };
 // document with the overrides, as compact JSON with sorted keys (the study's identity hashes
 // it). Returns what failed; on kNone *out is filled.
 ConfigLoadFailure load_config_with_overrides(const char* path, const std::vector<ConfigOverride>& overrides,
-                                             Config* out, std::string* effective_text, ConfigErrors* errors);
+                                             RunConfig* out, std::string* effective_text, ConfigErrors* errors);
 
 }  // namespace suture

@@ -1,4 +1,5 @@
 #include "app/config_file.h"
+#include "app/run_config.h"
 #include "app/lcm_process.h"
 
 #include <csignal>
@@ -60,7 +61,7 @@ const volatile bool* install_stop_signals() {
   return &g_stop;
 }
 
-bool load_process_config(const char* command, const ProcessOptions& options, Config* config) {
+bool load_process_config(const char* command, const ProcessOptions& options, RunConfig* config) {
   ConfigErrors errors;
   if (!load_config(options.config_path.c_str(), config, &errors)) {
     errors.print(stderr);
@@ -76,7 +77,7 @@ bool load_process_config(const char* command, const ProcessOptions& options, Con
   return true;
 }
 
-bool open_process_bus(const char* command, const Config& config, msgs::Bus* bus) {
+bool open_process_bus(const char* command, const RunConfig& config, msgs::Bus* bus) {
   if (!std::strncmp(config.lcm.url, "udpm://", 7)) {
     const msgs::RouteCheck check = msgs::check_lcm_url(config.lcm.url, 500);
     if (!msgs::report_route_check(check, stderr)) return false;
@@ -89,7 +90,7 @@ bool open_process_bus(const char* command, const Config& config, msgs::Bus* bus)
   return true;
 }
 
-const msgs::Keyring* load_process_keyring(const char* command, const Config& config, msgs::Keyring* ring, bool* ok) {
+const msgs::Keyring* load_process_keyring(const char* command, const RunConfig& config, msgs::Keyring* ring, bool* ok) {
   *ok = true;
   if (!config.lcm.authenticate) {
     std::fprintf(stderr,
@@ -107,12 +108,12 @@ const msgs::Keyring* load_process_keyring(const char* command, const Config& con
   return ring;
 }
 
-uint32_t telemetry_decimation(const Config& config) {
+uint32_t telemetry_decimation(const RunConfig& config) {
   const double ratio = config.loop.rate_hz / config.lcm.telemetry_rate_hz;
   return ratio <= 1.0 ? 1u : static_cast<uint32_t>(std::lround(ratio));
 }
 
-bool open_process_telemetry(const Config& config, msgs::Bus& bus, const char* loop_stats_channel,
+bool open_process_telemetry(const RunConfig& config, msgs::Bus& bus, const char* loop_stats_channel,
                             msgs::AssistTelemetrySettings assist_settings, msgs::Telemetry* joints,
                             msgs::AssistTelemetry* telemetry, std::string* error) {
   msgs::TelemetrySettings js;
@@ -158,7 +159,7 @@ bool load_script_on_sim(const ProcessOptions& options, const OpenedBackend& back
   return true;
 }
 
-uint64_t duration_ticks(const ProcessOptions& options, const Config& config) {
+uint64_t duration_ticks(const ProcessOptions& options, const RunConfig& config) {
   if (!(options.duration_s > 0.0)) return UINT64_MAX;
   return static_cast<uint64_t>(std::llround(options.duration_s * config.loop.rate_hz));
 }

@@ -21,13 +21,21 @@
 
 namespace {
 
+// The emulators (sim_hal/) read the core's part of the run's file (and validate all of it).
+bool load_emulator_config(const char* path, suture::Config* out, suture::ConfigErrors* errors) {
+  static suture::RunConfig run;
+  if (!suture::load_config(path, &run, errors)) return false;
+  if (out) *out = run;
+  return true;
+}
+
 // The emulator (sim_hal/, which may not know app/'s install paths) defaults to config/fpga.json
 // of the current directory; an installed copy hands it its own etc/suture/fpga.json instead.
 int fpga_emulator_main(int argc, char** argv) {
   bool has_config = false;
   for (int i = 1; i < argc; ++i) has_config = has_config || !std::strcmp(argv[i], "--config");
   if (has_config || !suture::app::install_paths().installed) {
-    return suture::sim::fpga_emulator_command(argc, argv, suture::load_config);
+    return suture::sim::fpga_emulator_command(argc, argv, load_emulator_config);
   }
   static std::string installed = suture::app::default_config_file("fpga.json");
   static std::vector<char*> args;
@@ -36,9 +44,9 @@ int fpga_emulator_main(int argc, char** argv) {
   args.push_back(config_flag);
   args.push_back(installed.data());
   args.push_back(nullptr);
-  return suture::sim::fpga_emulator_command(argc + 2, args.data(), suture::load_config);
+  return suture::sim::fpga_emulator_command(argc + 2, args.data(), load_emulator_config);
 }
-int can_emulator_main(int argc, char** argv) { return suture::sim::can_emulator_command(argc, argv, suture::load_config); }
+int can_emulator_main(int argc, char** argv) { return suture::sim::can_emulator_command(argc, argv, load_emulator_config); }
 
 struct Subcommand {
   const char* name;

@@ -1,4 +1,5 @@
 #include "app/realtime.h"
+#include "app/run_config.h"
 
 #include <pthread.h>
 #include <sched.h>
@@ -57,7 +58,7 @@ RealtimeReport enter_realtime(const RealtimeConfig& config, std::FILE* warnings)
   return report;
 }
 
-LoopSettings loop_settings_from(const Config& config) {
+LoopSettings loop_settings_from(const RunConfig& config) {
   LoopSettings settings;
   settings.rate_hz = config.loop.rate_hz;
   settings.max_consecutive_overruns = static_cast<uint32_t>(config.loop.max_consecutive_overruns);

@@ -5,7 +5,7 @@
 
 #include <cstdio>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 
 namespace suture::app {
@@ -19,6 +19,6 @@ struct RealtimeReport {
 RealtimeReport enter_realtime(const RealtimeConfig& config, std::FILE* warnings);
 
 // The loop's rate and overrun tolerance of /loop.
-LoopSettings loop_settings_from(const Config& config);
+LoopSettings loop_settings_from(const RunConfig& config);
 
 }  // namespace suture::app

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "app/realtime.h"
+#include "app/run_config.h"
 #include "app/study/phase_meter.h"
 #include "app/study/study_log.h"
 #include "app/study/study_trial.h"
@@ -27,7 +28,7 @@ constexpr int kStudyPSM2 = static_cast<int>(ArmId::kPSM2);
 
 // One simulated robot with its controller, run by the loop one tick at a time.
 struct Session {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistController assist;
   ControlLoop loop;

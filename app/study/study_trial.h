@@ -20,14 +20,14 @@
 
 #include "app/study/study_log.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "sim_hal/surgeon/subject.h"
 #include "sim_hal/world.h"
 
 namespace suture::app {
 
 struct StudySetup {
-  Config config;                 // the run's configuration (rate, arms, phantom, assist)
+  RunConfig config;                 // the run's configuration (rate, arms, phantom, assist)
   AssistSettings settings;       // from config; the paradigm is set per trial
   sim::WorldParams world;        // the phantom
   double success_tolerance_m = 0.002;   // entry and exit within this of their marks

@@ -170,19 +170,6 @@ struct HalConfig {
   SocketCanConfig socketcan;
 };
 
-// LCM messaging (msgs/, docs/lcm.md): the bus and the split master/slave run.
-struct LcmConfig {
-  char url[kConfigPathLength] = "udpm://239.255.76.67:7667?ttl=0";
-  double master_state_max_age_s = 0.005;     // the slave holds when the master state is older
-  double master_command_max_age_s = 0.005;   // the master disables when the command is older
-  double telemetry_rate_hz = 1000.0;         // capped at the loop rate: every tick by default
-  bool deferred_telemetry = true;            // publish from a worker thread, not in the tick
-  // Authenticated MTMx/state and MTMx/servo_cf (msgs/auth.h, docs/security.md).
-  bool authenticate = false;                 // sign and require the envelope on those channels
-  char key_file[kConfigPathLength] = {};     // the keyring (suture keygen), mode 0600
-  double auth_window_s = 0.05;               // |receiver clock - envelope stamp| accepted
-};
-
 // The collision monitor's forbidden regions (core/safety/collision_monitor.h): the table, a
 // half-space, and the phantom, a box; the controller's own, never the simulator's.
 struct CollisionTableConfig {
@@ -314,7 +301,6 @@ struct StudyConfig {
 struct Config {
   char source_file[kConfigPathLength] = {};  // the file label it was read from
   HalConfig hal;
-  LcmConfig lcm;
   LoopConfig loop;
   ArmConfig arms[kArmCount] = {              // indexed by ArmId
       {true, {}, "handle"}, {true, {}, "handle"}, {true, {}, "tool_tip"}, {true, {}, "tool_tip"}};
@@ -332,19 +318,8 @@ struct Config {
 // The core's rows (config_keys.cpp), their paths from the root of the file.
 ConfigRows<Config> core_config_rows();
 
-// Validates JSON text holding only the core's keys and fills *out (see parse_config_sections).
-bool parse_config_text(const char* text, const char* file_label, const char* base_dir, Config* out,
-                       ConfigErrors* errors);
-
 // Reads a configuration file into *out (app/config_file.h's load_config): what a command outside
 // app/ (the emulators in sim_hal/) is handed, since only app/ does file I/O for the configuration.
 using ConfigFileLoader = bool (*)(const char* path, Config* out, ConfigErrors* errors);
-
-// The key table as the Markdown table in docs/configuration.md, followed by a newline.
-std::string config_keys_markdown();
-void print_config_keys_markdown(FILE* stream);
-
-// The core's rows, for tools and tests. Not needed to read a configuration.
-const ConfigKey* config_keys(int* count);
 
 }  // namespace suture

@@ -97,23 +97,6 @@ const ConfigKey kKeys[] = {
     enum_key("/hal/backend", BIND(HalBackend, hal.backend), kHalBackendNames, "\"sim\"",
              "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
 
-    string_key("/lcm/url", BIND(char[kConfigPathLength], lcm.url), "\"udpm://239.255.76.67:7667?ttl=0\"",
-             "LCM URL of the bus (ttl=0: this host only; ttl=1 and a multicast route for two hosts)."),
-    number_key("/lcm/master_state_max_age_s", BIND(double, lcm.master_state_max_age_s), "0.005", 0.0005, 10, "s",
-               "suture slave: master state older than this is lost: slaves hold, the assist faults."),
-    number_key("/lcm/master_command_max_age_s", BIND(double, lcm.master_command_max_age_s), "0.005", 0.0005, 10,
-               "s", "suture master: a command older than this is lost: the master's amplifiers go off."),
-    number_key("/lcm/telemetry_rate_hz", BIND(double, lcm.telemetry_rate_hz), "1000", 1, 5000, "Hz",
-               "Rate of the published arm states and status (at most the loop rate: every tick)."),
-    bool_key("/lcm/deferred_telemetry", BIND(bool, lcm.deferred_telemetry), "true",
-             "Publish telemetry from a worker thread (the tick only copies); false: in the tick."),
-    bool_key("/lcm/authenticate", BIND(bool, lcm.authenticate), "false",
-             "suture master/slave: sign MTMx/state and MTMx/servo_cf and refuse unsigned ones (docs/security.md)."),
-    required_if(path_key("/lcm/key_file", BIND(char[kConfigPathLength], lcm.key_file), nullptr,
-                         "Keyring of `suture keygen` (relative: to the config file); refused unless mode 0600."),
-                "/lcm/authenticate"),
-    number_key("/lcm/auth_window_s", BIND(double, lcm.auth_window_s), "0.05", 0.001, 10, "s",
-               "Authenticated messages whose envelope stamp is further than this from the receiver's clock are refused."),
     string_key("/hal/fpga/device", BIND(char[kConfigPathLength], hal.fpga.device), "\"/dev/shm/suture-fpga\"",
                "Register window to mmap: a UIO device (/dev/uioN), a file, or a shared-memory object."),
     enum_key("/hal/fpga/clock", BIND(FpgaClock, hal.fpga.clock), kFpgaClockNames, "\"host\"",
@@ -360,31 +343,6 @@ const char* hal_backend_name(HalBackend backend) {
   return i >= 0 && i < 3 ? kHalBackendNames[i] : "?";
 }
 
-const ConfigKey* config_keys(int* count) {
-  if (count) *count = kKeyCount;
-  return kKeys;
-}
-
 ConfigRows<Config> core_config_rows() { return ConfigRows<Config>{kKeys, kKeyCount}; }
-
-bool parse_config_text(const char* text, const char* file_label, const char* base_dir, Config* out,
-                       ConfigErrors* errors) {
-  Config parsed;
-  const ConfigSection section = bind_config_section("", core_config_rows(), &parsed);
-  if (!parse_config_sections(text, file_label, base_dir, &section, 1, errors)) return false;
-  snprintf(parsed.source_file, sizeof parsed.source_file, "%s", file_label ? file_label : "<config>");
-  if (out) *out = parsed;
-  return true;
-}
-
-std::string config_keys_markdown() {
-  const ConfigSection section = bind_config_section<Config>("", core_config_rows(), nullptr);
-  return config_sections_markdown(&section, 1);
-}
-
-void print_config_keys_markdown(FILE* stream) {
-  const std::string s = config_keys_markdown();
-  fwrite(s.data(), 1, s.size(), stream);
-}
 
 }  // namespace suture

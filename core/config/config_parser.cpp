@@ -101,7 +101,7 @@ class Parser {
     summarize(Kind::kMissing);
     if (error_count_ > 0) return false;
     for (int i = 0; i < section_count_; ++i) {
-      if (sections_[i].target) memcpy(sections_[i].target, storage_[i].data(), sections_[i].size);
+      if (sections_[i].target) sections_[i].assign(sections_[i].target, storage_[i].data());
     }
     return true;
   }

@@ -83,7 +83,9 @@ struct ConfigRows {
 };
 
 // Rows bound to the struct they fill. `target` receives the section only when the whole file
-// is valid (null: validate only); `reset` default-constructs the struct, its defaults.
+// is valid (null: validate only); `reset` default-constructs the struct (its defaults) in
+// storage of `size` bytes; `assign` copies it to the target by the struct's own assignment (a
+// target may be a base-class part of a larger struct, whose tail a memcpy could overwrite).
 struct ConfigSection {
   const char* prefix;   // "" (the root) or a JSON pointer such as "/lcm", "/hal/fpga"
   const ConfigKey* keys;
@@ -91,13 +93,19 @@ struct ConfigSection {
   void* target;
   size_t size;
   void (*reset)(void* storage);
+  void (*assign)(void* target, const void* from);
 };
 
 template <typename Section>
 ConfigSection bind_config_section(const char* prefix, ConfigRows<Section> rows, Section* target) {
   static_assert(std::is_trivially_copyable<Section>::value, "a section is plain data");
-  return ConfigSection{prefix, rows.keys, rows.count, target, sizeof(Section),
-                       [](void* storage) { new (storage) Section(); }};
+  return ConfigSection{prefix,
+                       rows.keys,
+                       rows.count,
+                       target,
+                       sizeof(Section),
+                       [](void* storage) { new (storage) Section(); },
+                       [](void* to, const void* from) { *static_cast<Section*>(to) = *static_cast<const Section*>(from); }};
 }
 
 // A row with its full path, as the file and the documentation name it.

@@ -25,7 +25,7 @@
 #include <vector>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "hal/socketcan/can_scaling.h"
 #include "hal/socketcan/socketcan_backend.h"
 #include "sim_hal/can_emulator/drive_emulator.h"
@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i + 1 < argc; ++i) {
     if (std::string(argv[i]) == "--batches") batches = std::atoi(argv[i + 1]);
   }
-  static Config config;
+  static RunConfig config;
   ConfigErrors errors;
   if (!load_config(SUTURE_SOURCE_DIR "/config/hil_can.json", &config, &errors)) {
     errors.print(stderr);

@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/model/dynamics.h"
 #include "core/robot/arm_set.h"
 #include "hal/fpga/fpga_backend.h"
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
     if (std::string(argv[i]) == "--ticks") ticks = std::atoi(argv[i + 1]);
   }
   const std::string out_dir = bench::out_dir_from_args(argc, argv);
-  Config config;
+  RunConfig config;
   ArmSet arms;
   if (!bench::load_shipped_arms(config, arms, "bench_fpga")) return 1;
   struct stat st;

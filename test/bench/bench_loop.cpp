@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/control/gravity_hold.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
@@ -43,7 +43,7 @@ const hal_methods kFrozen = {HAL_INTERFACE_VERSION_MIN, "frozen", nullptr, froze
 
 int main(int argc, char** argv) {
   const std::string out_dir = bench::out_dir_from_args(argc, argv);
-  static Config config;
+  static RunConfig config;
   static ArmSet arms;
   if (!bench::load_shipped_arms(config, arms, "bench_loop")) return 1;
   static GravityHoldController controller;

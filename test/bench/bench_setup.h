@@ -5,13 +5,13 @@
 #include <string>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/robot/arm_set.h"
 
 namespace suture::bench {
 
 // config/default.json and the arms it names; prints why and returns false when either fails.
-inline bool load_shipped_arms(Config& config, ArmSet& arms, const char* program) {
+inline bool load_shipped_arms(RunConfig& config, ArmSet& arms, const char* program) {
   ConfigErrors errors;
   if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
     errors.print(stderr);

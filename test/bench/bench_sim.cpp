@@ -38,7 +38,7 @@
 #include <string>
 #include <vector>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/model/dynamics.h"
 #include "core/robot/arm_set.h"
 #include "sim_hal/sim_backend.h"
@@ -95,7 +95,7 @@ void insert_needle_to_mid_bite(sim::World& world) {
   }
 }
 
-Result time_periods(const Config& config, const ArmSet& arms, bool with_world, int substeps, int batches,
+Result time_periods(const RunConfig& config, const ArmSet& arms, bool with_world, int substeps, int batches,
                     bool needle_inserted = false) {
   Result result;
   static sim::SimBackendConfig sim_config;
@@ -260,7 +260,7 @@ int main(int argc, char** argv) {
   const std::string out_dir = bench::out_dir_from_args(argc, argv);
   const int batches = batches_from_args(argc, argv);
   for (int i = 1; i < argc; ++i) g_cpu_time = g_cpu_time || std::string(argv[i]) == "--cpu-time";
-  static Config config;
+  static RunConfig config;
   static ArmSet arms;
   if (!bench::load_shipped_arms(config, arms, "bench_sim")) return 1;
   int arm_count = 0;
@@ -273,7 +273,7 @@ int main(int argc, char** argv) {
   const Result world_four = time_periods(config, arms, true, 4, batches);
   const Result needle = time_periods(config, arms, true, 1, batches, true);
   // The study's 5 ms period (config/study.json: 200 Hz, one sub-step).
-  static Config study;
+  static RunConfig study;
   {
     ConfigErrors errors;
     if (!load_config(SUTURE_SOURCE_DIR "/config/study.json", &study, &errors)) {

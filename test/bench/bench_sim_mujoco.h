@@ -37,6 +37,7 @@
 
 #ifdef SUTURE_HAVE_MUJOCO
 #include <mujoco/mujoco.h>
+#include "app/run_config.h"
 #endif
 
 namespace {
@@ -63,7 +64,7 @@ struct ProjectPeer {
   double dt = 0.0;
 };
 
-bool build_project_peer(const Config& config, ProjectPeer& peer) {
+bool build_project_peer(const RunConfig& config, ProjectPeer& peer) {
   static sim::SimBackendConfig sim_config;
   sim_config = sim::sim_backend_config_from(config);
   sim_config.with_world = false;
@@ -369,7 +370,7 @@ Agreement check_mujoco_arm(ProjectPeerArm& p, MujocoArm& arm, double dt, uint64_
 // builds both sides, checks them, then times batches of kPeerPeriodsPerBatch periods in chunks
 // that alternate between the sides; appends the figures (medians over the chunks). False on a mismatch
 // or an allocation on the project's side.
-bool run_mujoco_peer(const Config& config, const std::string& label, int batches, double (*clock_ns)(),
+bool run_mujoco_peer(const RunConfig& config, const std::string& label, int batches, double (*clock_ns)(),
                      std::vector<bench::Figure>& figures) {
   static ProjectPeer peers[2];
   static int used = 0;

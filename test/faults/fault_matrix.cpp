@@ -16,7 +16,7 @@
 
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "hal/fpga/fpga_backend.h"
 #include "hal/socketcan/socketcan_backend.h"
@@ -375,7 +375,7 @@ std::unique_ptr<Rig> make_rig(Backend backend, const std::string& can_fault, std
 // The loop period of config/hil_can.json (a SYNC each), ms.
 uint64_t can_period_ms() {
   static const uint64_t period = [] {
-    Config c;
+    RunConfig c;
     std::string error;
     return load_default(&c, SUTURE_SOURCE_DIR "/config/hil_can.json", &error)
                ? static_cast<uint64_t>(std::llround(1000.0 / c.loop.rate_hz))

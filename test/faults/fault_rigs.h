@@ -20,7 +20,7 @@
 #include "app/slave_side.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/model/kinematics.h"
 #include "core/robot/arm_set.h"
@@ -92,7 +92,7 @@ class Rig {
     return true;
   }
 
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistController assist;
   ControlLoop loop;
@@ -129,7 +129,7 @@ inline void rig_hal_faults(void* context, const hal_fault_report& report) {
   assist_take_hal_faults(static_cast<Rig*>(context)->assist, report);
 }
 
-inline bool load_default(Config* config, const char* file, std::string* error) {
+inline bool load_default(RunConfig* config, const char* file, std::string* error) {
   ConfigErrors errors;
   if (!load_config(file, config, &errors)) {
     *error = std::string(file) + " does not load";
@@ -340,7 +340,7 @@ class LcmRig : public Rig {
   bool open(std::string* error) override {
     if (!load_default(&config, SUTURE_SOURCE_DIR "/config/default.json", error)) return false;
     if (!load_arm_set(config, &arms, error)) return false;
-    Config slave_config = config;
+    RunConfig slave_config = config;
     slave_config.arms[HAL_ARM_MTMR].present = slave_config.arms[HAL_ARM_MTML].present = false;
     sim::SimBackendConfig sc = sim::sim_backend_config_from(slave_config);
     sc.with_world = true;

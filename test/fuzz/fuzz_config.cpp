@@ -4,11 +4,11 @@
 #include <cstdint>
 #include <string>
 
-#include "core/config/config.h"
+#include "app/run_config.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);  // NUL-terminated for the parser
-  suture::Config config;
+  suture::RunConfig config;
   suture::ConfigErrors errors;
   const bool ok = suture::parse_config_text(text.c_str(), "fuzz.json", SUTURE_SOURCE_DIR "/config", &config, &errors);
   // A refusal always comes with at least one message.

@@ -25,6 +25,7 @@
 #include <string>
 
 #include "app/config_file.h"
+#include "app/run_config.h"
 #include "hal/fpga/fpga_backend.h"
 #include "hal/fpga/fpga_registers.h"
 #include "hal/fpga/fpga_window.h"
@@ -47,7 +48,7 @@ struct Rig {
 Rig& rig() {
   static Rig* r = [] {
     Rig* made = new Rig;
-    Config config;
+    RunConfig config;
     ConfigErrors errors;
     if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
       errors.print(stderr);

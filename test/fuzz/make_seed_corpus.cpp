@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "app/config_file.h"
+#include "app/run_config.h"
 #include "hal/fpga/fpga_arm_map.h"
 #include "hal/fpga/fpga_backend.h"
 #include "hal/fpga/fpga_registers.h"
@@ -288,7 +289,7 @@ void put32(std::vector<uint8_t>* out, size_t at, uint32_t v) {
   for (int i = 0; i < 4; ++i) (*out)[at + i] = static_cast<uint8_t>(v >> (8 * i));
 }
 
-void fpga_snapshots(const Config& config) {
+void fpga_snapshots(const RunConfig& config) {
   using namespace suture::fpga;
   const fpga::FpgaBackendConfig backend_config = fpga_backend_config_from(config);
   fpga::FpgaArms arms;
@@ -446,7 +447,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   g_root = argv[1];
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   if (!load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors)) {
     errors.print(stderr);

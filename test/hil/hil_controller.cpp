@@ -24,7 +24,7 @@
 #include "app/backends.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
 #include "hal/monotonic_clock.h"
@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  static Config config;
+  static RunConfig config;
   ConfigErrors errors;
   if (!config_path || !load_config(config_path, &config, &errors)) {
     if (!config_path) std::fprintf(stderr, "hil_controller: --config is required\n");

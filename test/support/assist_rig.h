@@ -11,7 +11,7 @@
 #include <string>
 
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
 #include "sim_hal/sim_backend.h"
@@ -21,7 +21,7 @@ namespace suture::test_support {
 constexpr int64_t kMs = 1000000;
 
 struct AssistRig {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistController assist;
   ControlLoop loop;

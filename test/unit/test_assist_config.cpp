@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "core/assist/assist_config.h"
+#include "app/run_config.h"
 
 using namespace suture;
 
@@ -13,7 +14,7 @@ const std::string kNoArms =
 }  // namespace
 
 TEST(AssistConfig, KeysReachTheSettings) {
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("assist": {"insertion_paradigm": "supervised", "extraction_paradigm": "shared_vf",
       "passwords": {"selection": "LRL", "insertion": "RRL", "extraction": "LLR"}, "scale": 0.3,
@@ -35,7 +36,7 @@ TEST(AssistConfig, KeysReachTheSettings) {
 }
 
 TEST(AssistConfig, PrefixPasswordsAreRefusedNamingTheKey) {
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("assist": {"passwords": {"insertion": "R"}}})").c_str(), "run.json", "", &config, &errors));
   AssistSettings s;
@@ -45,7 +46,7 @@ TEST(AssistConfig, PrefixPasswordsAreRefusedNamingTheKey) {
 }
 
 TEST(AssistConfig, UnknownParadigmIsAConfigError) {
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   EXPECT_FALSE(parse_config_text(("{" + kNoArms + R"("assist": {"insertion_paradigm": "autopilot"}})").c_str(), "run.json", "", &config, &errors));
   ASSERT_FALSE(errors.empty());
@@ -53,7 +54,7 @@ TEST(AssistConfig, UnknownParadigmIsAConfigError) {
 }
 
 TEST(AssistConfig, CollisionKeysReachTheMonitorSettings) {
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("safety": {"collision": {"enabled": true, "margin_m": 0.004,
       "hard_limit_m": 0.002, "table": {"point_m": [0, 0, -0.2], "normal": [0, 0.6, 0.8]},
@@ -78,7 +79,7 @@ TEST(AssistConfig, CollisionKeysReachTheMonitorSettings) {
   EXPECT_NEAR((s.collision.region[1].rotation.col(0) - Vec3::UnitY()).norm(), 0.0, 1e-12);
   EXPECT_NEAR((s.collision.region[1].half_extents - Vec3(0.04, 0.04, 0.015)).norm(), 0.0, 1e-15);
 
-  Config off;
+  RunConfig off;
   ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("assist": {}})").c_str(), "run.json", "", &off, &errors));
   ASSERT_TRUE(assist_settings_from(off, &s, &error)) << error;
   EXPECT_FALSE(s.collision.enabled);  // the default (docs/ARCHITECTURE.md "Collision monitor")
@@ -92,7 +93,7 @@ TEST(AssistConfig, CollisionKeysReachTheMonitorSettings) {
 }
 
 TEST(AssistConfig, ACollisionHardLimitAboveTheMarginIsRefusedNamingTheKey) {
-  Config config;
+  RunConfig config;
   ConfigErrors errors;
   ASSERT_TRUE(parse_config_text(("{" + kNoArms + R"("safety": {"collision": {"margin_m": 0.002, "hard_limit_m": 0.003}}})").c_str(),
                                 "run.json", "", &config, &errors));

@@ -18,7 +18,7 @@
 #include "app/config_file.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
 #include "hal/socketcan/can_port.h"
@@ -45,15 +45,15 @@ void fake_sleep_until(void* c, int64_t deadline) {
   if (t.load() < deadline) t.store(deadline);
 }
 
-Config hil_config(bool world) {
-  Config c;
+RunConfig hil_config(bool world) {
+  RunConfig c;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_can.json", &c, &errors));
   c.sim.world = world;
   return c;
 }
 
-SimBackend* open_sim(const Config& config) {
+SimBackend* open_sim(const RunConfig& config) {
   sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
   sc.with_world = config.sim.world;
   hal_error e{};
@@ -64,7 +64,7 @@ SimBackend* open_sim(const Config& config) {
 
 // The backend on one end of a socketpair per bus, the emulator (in its own thread) on the other.
 struct CanRig {
-  Config config;
+  RunConfig config;
   CanBackendConfig can;
   CanBackendConfig emulator_can;  // what the emulator plays (the same unless a test changes it)
   SimBackend* sim = nullptr;
@@ -434,7 +434,7 @@ void record_hal_faults(void* context, const hal_fault_report& report) {
   assist_take_hal_faults(*static_cast<Recorder*>(context)->assist, report);
 }
 
-void run_assist(const hal_handle& hal, const Config& config, int ticks, Trajectory* out) {
+void run_assist(const hal_handle& hal, const RunConfig& config, int ticks, Trajectory* out) {
   // Fresh each run: assist_init does not undo everything a run leaves (the start-up alignment).
   std::unique_ptr<ArmSet> arms_owner(new ArmSet());
   std::unique_ptr<AssistController> assist_owner(new AssistController());
@@ -467,7 +467,7 @@ TEST(CanBackend, TelemanipulationOverTheBusFollowsTheSimulatedHal) {
   const int ticks = static_cast<int>(sim::hil_scenario_duration_ns(scenario) / 5000000);
   Trajectory reference, over_can;
   {
-    const Config config = hil_config(true);
+    const RunConfig config = hil_config(true);
     std::unique_ptr<SimBackend> sim(open_sim(config));
     ASSERT_TRUE(sim);
     std::string error;
@@ -524,7 +524,7 @@ bool velocity_tick(void* context, const hal_input_frame&, hal_output_frame& out)
 
 TEST(CanBackend, VelocityModeSlavesOnTheSyncClockMoveAsOnTheSimulatedHal) {
   // Reference: the same controller on the simulated HAL.
-  const Config config = hil_config(false);
+  const RunConfig config = hil_config(false);
   std::unique_ptr<SimBackend> sim(open_sim(config));
   ASSERT_TRUE(sim);
   VelocityController vc;
@@ -592,7 +592,7 @@ TEST(CanBackend, AnswersLateButInsideTheSynchronousWindowAreWaitedFor) {
 }
 
 TEST(CanEmulator, FaultTextsAreCheckedAndNamed) {
-  const Config config = hil_config(false);
+  const RunConfig config = hil_config(false);
   CanBackendConfig can;
   std::string error;
   ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;

@@ -9,7 +9,7 @@
 #include <string>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "hal/socketcan/can_port.h"
 #include "hal/socketcan/can_scaling.h"
 #include "hal/socketcan/canopen.h"
@@ -30,8 +30,8 @@ void expect_bytes(const can_frame& f, uint32_t id, std::initializer_list<int> by
   }
 }
 
-Config shipped_config() {
-  Config c;
+RunConfig shipped_config() {
+  RunConfig c;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_can.json", &c, &errors));
   return c;
@@ -195,7 +195,7 @@ TEST(CanPort, BatchesWholeFramesOverASocketpair) {
 // ---- bus load ----
 
 TEST(CanBusLoad, ShippedHilConfigurationFitsAndTheFiguresAreTheFrameSum) {
-  const Config config = shipped_config();
+  const RunConfig config = shipped_config();
   CanBackendConfig can;
   std::string error;
   ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
@@ -216,7 +216,7 @@ TEST(CanBusLoad, ShippedHilConfigurationFitsAndTheFiguresAreTheFrameSum) {
 }
 
 TEST(CanBusLoad, OneBusForEveryArmAtOneKilohertzIsRefusedNamingBusAndLoad) {
-  Config config = shipped_config();
+  RunConfig config = shipped_config();
   for (int a = 0; a < kArmCount; ++a) std::strcpy(config.hal.socketcan.arms[a].interface, "can7");
   std::strcpy(config.hal.socketcan.io_interface, "can7");
   config.loop.rate_hz = 1000;
@@ -244,7 +244,7 @@ TEST(CanBusLoad, OneBusForEveryArmAtOneKilohertzIsRefusedNamingBusAndLoad) {
 // ---- configuration messages ----
 
 TEST(CanConfig, ClashingNodeIdsAreNamed) {
-  Config config = shipped_config();
+  RunConfig config = shipped_config();
   config.hal.socketcan.arms[2].first_node = 5;  // PSM1 onto MTMR's 5..8, same bus
   CanBackendConfig can;
   std::string error;
@@ -260,7 +260,7 @@ TEST(CanConfig, ClashingNodeIdsAreNamed) {
 }
 
 TEST(CanConfig, ScalingThatOverflowsSixteenBitsIsNamed) {
-  Config config = shipped_config();
+  RunConfig config = shipped_config();
   config.hal.socketcan.arms[3].torque_per_amp[2] = 0.1;  // 9.878 N over 1e-5 N a step
   CanBackendConfig can;
   std::string error;

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "hal/socketcan/can_port.h"
 #include "hal/socketcan/canfd_frames.h"
@@ -44,8 +44,8 @@ void expect_fd_bytes(const canfd_frame& f, uint32_t id, int length, std::initial
   for (; i < length; ++i) EXPECT_EQ(f.data[i], 0) << "padding byte " << i;
 }
 
-Config fd_config() {
-  Config c;
+RunConfig fd_config() {
+  RunConfig c;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_canfd.json", &c, &errors));
   return c;
@@ -284,7 +284,7 @@ TEST(CanFdBusLoad, TheStuffBoundHoldsForSimulatedFrames) {
 // ---- the bus-load check ----
 
 TEST(CanFdBusLoad, OneMasterSlavePairPerBusFitsAtOneKilohertz) {
-  const Config config = fd_config();
+  const RunConfig config = fd_config();
   CanBackendConfig can;
   std::string error;
   ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
@@ -309,7 +309,7 @@ TEST(CanFdBusLoad, OneMasterSlavePairPerBusFitsAtOneKilohertz) {
 }
 
 TEST(CanFdBusLoad, OverTheLimitIsRefusedNamingBusKeysAndFigures) {
-  Config config = fd_config();
+  RunConfig config = fd_config();
   config.loop.rate_hz = 1500;
   CanBackendConfig can;
   std::string error;
@@ -338,7 +338,7 @@ TEST(CanFdConfig, BadFdSettingsAreNamedWithTheirFigures) {
   const size_t at = text.find("\"data_bitrate_bps\": 5000000");
   ASSERT_NE(at, std::string::npos);
   text.replace(at, std::strlen("\"data_bitrate_bps\": 5000000"), "\"data_bitrate_bps\": 500000");
-  Config config;
+  RunConfig config;
   ConfigErrors parse_errors;
   ASSERT_TRUE(parse_config_text(text.c_str(), "run.json", SUTURE_SOURCE_DIR "/config", &config, &parse_errors));
   CanBackendConfig can;
@@ -382,7 +382,7 @@ void fake_sleep_until(void* c, int64_t deadline) {
 
 // The backend on one end of a socketpair per bus, the emulator (its own thread) on the other.
 struct FdRig {
-  Config config = fd_config();
+  RunConfig config = fd_config();
   CanBackendConfig can;
   sim::SimBackend* sim = nullptr;
   sim::DriveEmulator emulator;

@@ -13,7 +13,7 @@
 #include <string>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "hal/socketcan/socketcan_backend.h"
 
 using namespace suture;
@@ -49,8 +49,8 @@ std::string percent(double load) {
   return text;
 }
 
-bool bus_load(const Config& base, const Topology& t, bool fd, double rate_hz, BusLoad* out) {
-  Config c = base;
+bool bus_load(const RunConfig& base, const Topology& t, bool fd, double rate_hz, BusLoad* out) {
+  RunConfig c = base;
   for (int a = 0; a < 4; ++a) std::snprintf(c.hal.socketcan.arms[a].interface, kCanInterfaceLength, "%s", t.bus[a]);
   std::snprintf(c.hal.socketcan.io_interface, kCanInterfaceLength, "%s", t.io_bus);
   c.hal.socketcan.frame_format = fd ? CanFrameFormat::kFd : CanFrameFormat::kClassic;
@@ -70,7 +70,7 @@ bool bus_load(const Config& base, const Topology& t, bool fd, double rate_hz, Bu
 }
 
 std::string load_table() {
-  Config base;
+  RunConfig base;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_canfd.json", &base, &errors));
   std::string md =
@@ -95,7 +95,7 @@ std::string load_table() {
 }  // namespace
 
 TEST(CanLoadTable, FdFitsOnePairPerBusAtOneKilohertzAndClassicDoesNot) {
-  Config base;
+  RunConfig base;
   ConfigErrors errors;
   ASSERT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_canfd.json", &base, &errors));
   BusLoad classic, fd;

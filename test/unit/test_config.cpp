@@ -1,7 +1,7 @@
 // The configuration module: every error kind (with its message naming the file and the key
 // path), syntax error positions, defaults, relative paths, and docs/configuration.md == code.
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -30,7 +30,7 @@ std::string with_arms(const std::string& extra = "") {
   return "{" + arms + (extra.empty() ? "" : ", " + extra) + "}";
 }
 
-bool parse(const std::string& text, Config* out, ConfigErrors* errors,
+bool parse(const std::string& text, RunConfig* out, ConfigErrors* errors,
            const char* base_dir = "/base") {
   return parse_config_text(text.c_str(), kLabel, base_dir, out, errors);
 }
@@ -76,7 +76,7 @@ std::string make_temp_dir() {
 // The shipped file and defaults.
 
 TEST(Config, DefaultFileLoads) {
-  Config c;
+  RunConfig c;
   ConfigErrors errors;
   const std::string file = SUTURE_SOURCE_DIR "/config/default.json";
   ASSERT_TRUE(load_config(file.c_str(), &c, &errors)) << all(errors);
@@ -96,7 +96,7 @@ TEST(Config, DefaultFileLoads) {
 }
 
 TEST(Config, DefaultsOfEveryOptionalKey) {
-  Config c;
+  RunConfig c;
   ConfigErrors errors;
   ASSERT_TRUE(parse(with_arms(), &c, &errors)) << all(errors);
   EXPECT_EQ(c.hal.backend, HalBackend::kSim);
@@ -126,17 +126,17 @@ TEST(Config, DefaultsOfEveryOptionalKey) {
 // Generic over the table, so keys added later are covered: the table's defaults equal the
 // struct's initializers.
 TEST(Config, TableDefaultsEqualStructInitializers) {
-  Config parsed;
+  RunConfig parsed;
   ConfigErrors errors;
   ASSERT_TRUE(parse(with_arms(), &parsed, &errors)) << all(errors);
-  Config initial;
-  int count = 0;
-  const ConfigKey* keys = config_keys(&count);
-  for (int i = 0; i < count; ++i) {
-    const ConfigKey& k = keys[i];
+  RunConfig initial;
+  const std::vector<ConfigSection> parsed_sections = run_config_sections(&parsed);
+  const std::vector<ConfigSection> initial_sections = run_config_sections(&initial);
+  for (const BoundConfigKey& bound : run_config_keys()) {
+    const ConfigKey& k = *bound.key;
     if (!k.default_json) continue;
-    const void* a = k.field(&parsed);
-    const void* b = k.field(&initial);
+    const void* a = k.field(parsed_sections[bound.section].target);
+    const void* b = k.field(initial_sections[bound.section].target);
     size_t size = 0;
     switch (k.type) {
       case ConfigType::kBool: size = sizeof(bool); break;
@@ -146,15 +146,15 @@ TEST(Config, TableDefaultsEqualStructInitializers) {
       case ConfigType::kNumberArray: size = sizeof(double) * k.array_length; break;
       case ConfigType::kString:
       case ConfigType::kPath:
-        EXPECT_STREQ(static_cast<const char*>(a), static_cast<const char*>(b)) << k.path;
+        EXPECT_STREQ(static_cast<const char*>(a), static_cast<const char*>(b)) << bound.path;
         continue;
     }
-    EXPECT_EQ(memcmp(a, b, size), 0) << k.path << " default " << k.default_json;
+    EXPECT_EQ(memcmp(a, b, size), 0) << bound.path << " default " << k.default_json;
   }
 }
 
 TEST(Config, AbsentArmNeedsNoUrdf) {
-  Config c;
+  RunConfig c;
   ConfigErrors errors;
   const std::string text = R"({"arms": {"MTMR": {"present": false}, "MTML": {"present": false},
       "PSM1": {"urdf": "psm.urdf"}, "PSM2": {"present": false, "urdf": "x.urdf"}}})";
@@ -167,7 +167,7 @@ TEST(Config, AbsentArmNeedsNoUrdf) {
 }
 
 TEST(Config, ValuesAreStored) {
-  Config c;
+  RunConfig c;
   ConfigErrors errors;
   const std::string text = with_arms(
       R"("hal": {"backend": "socketcan"},
@@ -195,7 +195,7 @@ TEST(Config, ValuesAreStored) {
 
 TEST(Config, RangeBoundsAreInclusive) {
   ConfigErrors errors;
-  Config c;
+  RunConfig c;
   EXPECT_TRUE(parse(with_arms(R"("loop": {"rate_hz": 50, "realtime": {"priority": 1, "cpu": -1}},
                                  "sim": {"seed": 0, "substeps": 1})"),
                     &c, &errors))
@@ -213,7 +213,7 @@ TEST(Config, RangeBoundsAreInclusive) {
 
 TEST(ConfigErrors, UnknownKeys) {
   ConfigErrors errors;
-  Config c;
+  RunConfig c;
   c.loop.rate_hz = 123.0;  // sentinel: untouched on failure
   const std::string text = with_arms(
       R"("hall": {}, "loop": {"rate": 10, "realtime": {"prio": 3}},
@@ -222,7 +222,7 @@ TEST(ConfigErrors, UnknownKeys) {
   EXPECT_EQ(c.loop.rate_hz, 123.0);
   EXPECT_EQ(errors.size(), 4u) << all(errors);
   EXPECT_TRUE(has_error(errors, "test.json: /hall: unknown key",
-                        "expected one of: hal, lcm, loop, arms, world, sim"));
+                        "expected one of: hal, loop, arms, world, sim, assist, safety, study, lcm)"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/rate: unknown key",
                         "expected one of: rate_hz, max_consecutive_overruns, realtime"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/realtime/prio: unknown key",
@@ -503,7 +503,7 @@ TEST(ConfigSyntax, LoadConfigNamesTheFile) {
   const std::string path = dir + "/broken.json";
   write_file(path, "{\n  \"hal\": {\"backend\": \"sim\"}\n  \"loop\": {}\n}\n");
   ConfigErrors errors;
-  Config c;
+  RunConfig c;
   EXPECT_FALSE(load_config(path.c_str(), &c, &errors));
   ASSERT_EQ(errors.size(), 1u) << all(errors);
   // Line 3 is `  "loop": {}` after a missing comma: the unexpected string ends at column 8.
@@ -516,7 +516,7 @@ TEST(ConfigSyntax, LoadConfigNamesTheFile) {
 // Files and paths.
 
 TEST(ConfigFiles, RelativePathsResolveAgainstTheConfigDirectory) {
-  Config c;
+  RunConfig c;
   ConfigErrors errors;
   const std::string text =
       R"({"arms": {"MTMR": {"urdf": "urdf/mtmr.urdf"}, "MTML": {"urdf": "/abs/mtml.urdf"},
@@ -564,7 +564,7 @@ TEST(ConfigFiles, RelativePathsResolveAgainstTheConfigDirectory) {
 
 TEST(ConfigFiles, MissingFile) {
   ConfigErrors errors;
-  Config c;
+  RunConfig c;
   EXPECT_FALSE(load_config("/nonexistent/dir/suture.json", &c, &errors));
   ASSERT_EQ(errors.size(), 1u);
   EXPECT_EQ(errors.messages[0], "/nonexistent/dir/suture.json: cannot open: No such file or directory");
@@ -610,7 +610,7 @@ TEST(ConfigFiles, NeverThrowsOnGarbage) {
       if (text.empty()) text = "{";
     }
     ConfigErrors errors;
-    Config c;
+    RunConfig c;
     bool ok = false;
     EXPECT_NO_THROW(ok = parse_config_text(text.c_str(), kLabel, "/base", &c, &errors));
     if (ok) {
@@ -630,13 +630,13 @@ TEST(ConfigFiles, NeverThrowsOnGarbage) {
 // The table and its documentation.
 
 TEST(ConfigTable, IsConsistent) {
-  int count = 0;
-  const ConfigKey* keys = config_keys(&count);
+  const std::vector<BoundConfigKey> keys = run_config_keys();
+  const int count = static_cast<int>(keys.size());
   ASSERT_GT(count, 0);
   std::set<std::string> paths;
   for (int i = 0; i < count; ++i) {
-    const ConfigKey& k = keys[i];
-    const std::string p = k.path;
+    const ConfigKey& k = *keys[i].key;
+    const std::string p = keys[i].path;
     SCOPED_TRACE(p);
     EXPECT_EQ(p[0], '/');
     EXPECT_TRUE(paths.insert(p).second) << "duplicate path";
@@ -652,10 +652,11 @@ TEST(ConfigTable, IsConsistent) {
     if (k.required_if) {
       int c = -1;
       for (int j = 0; j < count; ++j) {
-        if (std::string(keys[j].path) == k.required_if) c = j;
+        if (keys[j].path == keys[i].required_if) c = j;
       }
       ASSERT_GE(c, 0) << "required_if names no key";
-      EXPECT_EQ(keys[c].type, ConfigType::kBool);
+      EXPECT_EQ(keys[c].key->type, ConfigType::kBool);
+      EXPECT_EQ(keys[c].section, keys[i].section) << "required_if names a key of another section";
     }
     if (k.type == ConfigType::kInteger) {
       EXPECT_GE(k.min, -2147483648.0);
@@ -682,10 +683,8 @@ TEST(ConfigTable, IsConsistent) {
 TEST(ConfigTable, MarkdownListsEveryKey) {
   const std::string md = config_keys_markdown();
   EXPECT_EQ(md.rfind("| Key | Type | Default | Range | Unit | Description |\n", 0), 0u);
-  int count = 0;
-  const ConfigKey* keys = config_keys(&count);
-  for (int i = 0; i < count; ++i) {
-    EXPECT_NE(md.find(std::string("| `") + keys[i].path + "` |"), std::string::npos) << keys[i].path;
+  for (const BoundConfigKey& k : run_config_keys()) {
+    EXPECT_NE(md.find("| `" + k.path + "` |"), std::string::npos) << k.path;
   }
   EXPECT_NE(md.find("| `/loop/rate_hz` | number | `1000` | 50 .. 5000 | Hz |"), std::string::npos)
       << md;

@@ -19,7 +19,7 @@
 #include "app/backends.h"
 #include "app/config_file.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
 
@@ -111,7 +111,7 @@ bool tick(void* context, const hal_input_frame& in, hal_output_frame& out) {
 
 void run_against_the_process(const char* name, bool lockstep) {
   const std::string config_path = write_config(name, lockstep);
-  static Config config;
+  static RunConfig config;
   ConfigErrors errors;
   ASSERT_TRUE(load_config(config_path.c_str(), &config, &errors)) << errors.messages.front();
   ASSERT_EQ(config.hal.backend, HalBackend::kFpga);

@@ -19,7 +19,7 @@
 #include <thread>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "hal/fpga/fpga_backend.h"
 #include "hal/fpga/fpga_registers.h"
 #include "sim_hal/fpga_emulator/fpga_emulator.h"
@@ -36,8 +36,8 @@ std::string window_path(const char* name) {
   return dir + "/suture-test-fpga-" + std::to_string(getpid()) + "-" + name;
 }
 
-Config shipped_config(const std::string& device) {
-  Config config;
+RunConfig shipped_config(const std::string& device) {
+  RunConfig config;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/default.json", &config, &errors));
   std::snprintf(config.hal.fpga.device, sizeof config.hal.fpga.device, "%s", device.c_str());
@@ -46,14 +46,14 @@ Config shipped_config(const std::string& device) {
   return config;
 }
 
-sim::FpgaEmulatorSetup lockstep_setup(const Config& config) {
+sim::FpgaEmulatorSetup lockstep_setup(const RunConfig& config) {
   sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config);
   setup.lockstep = true;
   setup.unlink_on_close = true;
   return setup;
 }
 
-std::string open_error(const Config& config) {
+std::string open_error(const RunConfig& config) {
   FpgaBackendConfig backend_config = fpga_backend_config_from(config);
   hal_backend* backend = nullptr;
   hal_error error{};
@@ -99,7 +99,7 @@ Eigen::MatrixXd coupling_of(const FpgaArmConfig& arm, int axes) {
 
 // The emulator in lockstep on the calling thread, and the backend on the same window.
 struct Bench {
-  Config config;
+  RunConfig config;
   std::unique_ptr<sim::FpgaEmulator> emulator;
   hal_backend* handle = nullptr;
   FpgaBackend* backend = nullptr;
@@ -126,7 +126,7 @@ struct Bench {
 // Refused at open.
 
 TEST(FpgaOpen, RefusesAMissingDevice) {
-  const Config config = shipped_config("/nonexistent/suture-fpga");
+  const RunConfig config = shipped_config("/nonexistent/suture-fpga");
   const std::string error = open_error(config);
   EXPECT_NE(error.find("/nonexistent/suture-fpga: cannot open the register window"), std::string::npos) << error;
 }
@@ -158,8 +158,8 @@ TEST(FpgaOpen, RefusesAWindowOfAnotherMap) {
 }
 
 TEST(FpgaOpen, RefusesAnAbsentBoard) {
-  Config config = shipped_config(window_path("absent"));
-  Config emulated = config;
+  RunConfig config = shipped_config(window_path("absent"));
+  RunConfig emulated = config;
   emulated.arms[HAL_ARM_PSM2].present = false;  // boards 6 and 7 are not there
   std::string error;
   std::unique_ptr<sim::FpgaEmulator> emulator(sim::FpgaEmulator::create(lockstep_setup(emulated), &error));
@@ -170,7 +170,7 @@ TEST(FpgaOpen, RefusesAnAbsentBoard) {
 }
 
 TEST(FpgaOpen, RefusesAWrongBoardId) {
-  const Config config = shipped_config(window_path("id"));
+  const RunConfig config = shipped_config(window_path("id"));
   std::string error;
   std::unique_ptr<sim::FpgaEmulator> emulator(sim::FpgaEmulator::create(lockstep_setup(config), &error));
   ASSERT_TRUE(emulator) << error;
@@ -186,7 +186,7 @@ TEST(FpgaOpen, RefusesAWrongBoardId) {
 }
 
 TEST(FpgaOpen, RefusesAnotherFirmwareMajorAndAnOlderMinor) {
-  const Config config = shipped_config(window_path("firmware"));
+  const RunConfig config = shipped_config(window_path("firmware"));
   sim::FpgaEmulatorSetup setup = lockstep_setup(config);
   setup.firmware = firmware_word(2, 0);
   std::string error;
@@ -199,7 +199,7 @@ TEST(FpgaOpen, RefusesAnotherFirmwareMajorAndAnOlderMinor) {
         << error;
   }
   setup.firmware = firmware_word(1, 2);
-  Config newer = config;
+  RunConfig newer = config;
   newer.hal.fpga.firmware_minor = 3;
   std::unique_ptr<sim::FpgaEmulator> emulator(sim::FpgaEmulator::create(setup, &error));
   ASSERT_TRUE(emulator) << error;
@@ -211,7 +211,7 @@ TEST(FpgaOpen, RefusesAnotherFirmwareMajorAndAnOlderMinor) {
 }
 
 TEST(FpgaOpen, RefusesBadConversionsWithTheirKey) {
-  Config config = shipped_config(window_path("conv"));
+  RunConfig config = shipped_config(window_path("conv"));
   config.hal.fpga.arms[HAL_ARM_PSM1].coupling[0] = 0.0;  // the roll row becomes zero: singular
   EXPECT_NE(open_error(config).find("/hal/fpga/arms/PSM1/coupling: the block is singular"), std::string::npos);
   config = shipped_config(window_path("conv"));
@@ -370,7 +370,7 @@ TEST(FpgaRoundTrip, ConsolePedalsAndTrocarForcesArriveThroughTheirRegisters) {
 // (even sequence, copy, same sequence) never sees two boards of different samples, and the
 // backend's reads all succeed. The reader must also have had to retry: the race was real.
 TEST(FpgaSnapshot, TheSequenceCounterGivesConsistentCopiesUnderARacingWriter) {
-  Config config = shipped_config(window_path("seqlock"));
+  RunConfig config = shipped_config(window_path("seqlock"));
   sim::FpgaEmulatorSetup setup = lockstep_setup(config);
   setup.lockstep = false;
   setup.update_hz = 100000;

@@ -19,7 +19,7 @@
 #include <thread>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/control/gravity_hold.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
@@ -54,7 +54,7 @@ bool controller_tick(void* context, const hal_input_frame& in, hal_output_frame&
 }
 
 struct SafetyRig {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   Controller controller;
   ControlLoop loop;

@@ -18,7 +18,7 @@
 #include "app/config_file.h"
 #include "core/assist/assist_controller.h"
 #include "core/assist/assist_setup.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/model/kinematics.h"
 #include "hal/fpga/fpga_backend.h"
@@ -45,7 +45,7 @@ void rig_hal_faults(void* context, const hal_fault_report& report);
 // The AssistRig's set-up on the FPGA pair: config/default.json with /hal/backend "fpga" on the
 // board clock, the emulator in lockstep on its own thread, the controller and the loop.
 struct FpgaRig {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistController assist;
   ControlLoop loop;

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/model/friction_file.h"
+#include "app/run_config.h"
 #include "core/model/joint_friction.h"
 #include "core/model/urdf_loader.h"
 #include "core/robot/arm_set.h"
@@ -137,7 +138,7 @@ TEST(FrictionFile, LoadArmSetTakesTheFileForTheArmsItNames) {
   const std::string text = R"({"arms": {"MTMR": {"present": false}, "MTML": {"present": false},
       "PSM1": {"urdf": ")" + urdf + R"(psm_lnd.urdf"}, "PSM2": {"urdf": ")" + urdf + R"(psm_lnd.urdf"}},
       "assist": {"friction": {"width_prismatic_m_per_s": 0.002, "file": ")" + file + R"("}}})";
-  static suture::Config config;
+  static suture::RunConfig config;
   suture::ConfigErrors errors;
   ASSERT_TRUE(suture::parse_config_text(text.c_str(), "test.json", nullptr, &config, &errors))
       << (errors.empty() ? "" : errors.messages[0]);

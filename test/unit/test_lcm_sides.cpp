@@ -18,7 +18,7 @@
 #include "app/master_side.h"
 #include "app/slave_side.h"
 #include "core/assist/assist_config.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/model/kinematics.h"
 #include "test/support/alloc_counter.h"
 
@@ -27,7 +27,7 @@ using namespace suture::app;
 
 namespace {
 
-bool load_default_config(Config* config, std::string* error) {
+bool load_default_config(RunConfig* config, std::string* error) {
   ConfigErrors errors;
   if (load_config(SUTURE_SOURCE_DIR "/config/default.json", config, &errors)) return true;
   *error = errors.messages.empty() ? "config" : errors.messages[0];
@@ -35,7 +35,7 @@ bool load_default_config(Config* config, std::string* error) {
 }
 
 struct Sides {
-  Config config, master_config, slave_config;
+  RunConfig config, master_config, slave_config;
   ArmSet master_arms, slave_arms;
   AssistSettings settings;
   AssistController assist;
@@ -202,7 +202,7 @@ struct Faults {
 // allocates nothing, so the tick's allocations can be counted), else memq; its fault telemetry
 // goes over memq, where the test reads it back at once.
 struct MasterRig {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistSettings assist;
   int64_t now = kNow;
@@ -427,7 +427,7 @@ namespace {
 
 // The slave side of `suture slave`, with the assist, without its HAL or loop.
 struct SlaveRig {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistSettings settings;
   AssistController assist;

@@ -19,7 +19,7 @@
 #include "app/config_file.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/stiffness_filter.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/model/kinematics.h"
 #include "core/model/urdf_loader.h"
 #include "core/robot/arm_set.h"
@@ -68,7 +68,7 @@ bool load_planar(RobotModel* model, int* tip) {
 
 // The shipped configuration's two masters, and their bounds as `suture master` builds them.
 struct Masters {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistSettings assist;
   ReceivedBounds bounds;

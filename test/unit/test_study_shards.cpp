@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/config_overrides.h"
+#include "app/run_config.h"
 #include "app/study/study_records.h"
 #include "test/support/run_command.h"
 
@@ -171,10 +172,10 @@ TEST(StudyShards, TheDefaultStudyHasThirtySubjects) {
   EXPECT_EQ(json_file(root + "/four/study.json")["study"]["subjects"], 4);
 }
 
-// --set goes through the configuration's parser: the values land in Config, a relative path is
+// --set goes through the configuration's parser: the values land in RunConfig, a relative path is
 // the current directory's, and the effective text carries them.
 TEST(ConfigOverrides, SetKeysAsTheFileWouldAndResolvePathsAgainstTheCurrentDirectory) {
-  Config c;
+  RunConfig c;
   ConfigErrors errors;
   std::string effective;
   const std::vector<ConfigOverride> overrides = {{"/sim/phantom/marks_separation_m", "0.009"},
@@ -198,7 +199,7 @@ TEST(ConfigOverrides, SetKeysAsTheFileWouldAndResolvePathsAgainstTheCurrentDirec
   EXPECT_EQ(doc["assist"]["touch_tissue_stiffness_N_per_m"], 500);  // the file's own keys stay
 
   // Without overrides, the file's values.
-  Config plain;
+  RunConfig plain;
   ASSERT_EQ(load_config_with_overrides(kStudyConfig.c_str(), {}, &plain, nullptr, &errors), ConfigLoadFailure::kNone);
   EXPECT_EQ(plain.sim.marks_separation_m, 0.007);
   EXPECT_EQ(plain.study.subjects, 30);
@@ -242,7 +243,7 @@ TEST(StudyShards, RefusesBadSetAndShardOptionsInOneLineBeforeAnythingRuns) {
   const Case cases[] = {
       {"--set /sim/phantom/marks_sep=0.009",
        "suture study: --set /sim/phantom/marks_sep: unknown key (expected one of: marks_separation_m under /sim/phantom)"},
-      {"--set /surgeon/tremor_sd=0", "suture study: --set /surgeon/tremor_sd: unknown key (expected one of: hal, lcm,"},
+      {"--set /surgeon/tremor_sd=0", "suture study: --set /surgeon/tremor_sd: unknown key (expected one of: hal, loop,"},
       {"--set /sim/phantom=0.009", "suture study: --set /sim/phantom: a section, not a key"},
       {"--set /assist/extraction_angle_rad", "suture study: --set '/assist/extraction_angle_rad': expected KEY=VALUE"},
       {"--set =0.7", "suture study: --set '=0.7': expected KEY=VALUE"},
