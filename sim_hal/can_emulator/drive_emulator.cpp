@@ -436,6 +436,7 @@ void DriveEmulator::on_all_synced() {
   }
   sim_->read(&sample_);
   apply_due_faults();
+  published_syncs_.store(syncs_answered_, std::memory_order_release);
   send_feedback();
   if (step_hook_) step_hook_(step_hook_context_, *this);
 }
@@ -543,9 +544,9 @@ int DriveEmulator::service(const int* fds) {
   return handled;
 }
 
-void DriveEmulator::run(const int* fds, const volatile bool* stop, int64_t idle_timeout_ns) {
+void DriveEmulator::run(const int* fds, const std::atomic<bool>* stop, int64_t idle_timeout_ns) {
   int64_t last_frame = monotonic_now_ns();
-  while (!stop || !*stop) {
+  while (!stop || !stop->load(std::memory_order_acquire)) {
     wait_readable(fds, config_.bus_count, 2000000);
     const int handled = service(fds);
     const int64_t t = monotonic_now_ns();

@@ -36,6 +36,7 @@
 //   bus_off BUS, error_passive BUS   an error frame of that kind on the bus
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 
@@ -98,11 +99,19 @@ class DriveEmulator {
   // Returns the number of frames handled. Never blocks except for an injected delay.
   int service(const int* fds);
   // Serves until *stop, or until no frame came for idle_timeout_ns once the controller started
-  // (it has gone), or for ever with idle_timeout_ns <= 0.
-  void run(const int* fds, const volatile bool* stop, int64_t idle_timeout_ns);
+  // (it has gone), or for ever with idle_timeout_ns <= 0. `stop` is set by another thread (the
+  // one that started this): it publishes nothing but the request, and the join that follows
+  // orders the rest; it is read with acquire, so whatever the owner did before its release
+  // store is visible to the last round.
+  void run(const int* fds, const std::atomic<bool>* stop, int64_t idle_timeout_ns);
 
+  // What the emulator did, for another thread (a test beside run()'s thread): syncs() is the
+  // count of SYNCs answered, stored with release once the step of that SYNC is complete (the
+  // command applied, the simulation stepped, the state sampled) and before its feedback is sent.
+  // A reader that has seen syncs() reach the controller's SYNC count (acquire) may read
+  // steps(), applied() and sample() until the controller sends its next SYNC.
+  uint64_t syncs() const { return published_syncs_.load(std::memory_order_acquire); }
   uint64_t steps() const { return steps_; }      // periods simulated (SYNCs answered - 1)
-  uint64_t syncs() const { return syncs_answered_; }
   const hal_output_frame& applied() const { return applied_; }  // what the arms got at the last step
   const hal_input_frame& sample() const { return sample_; }     // the last sampled state
   can::DriveState drive_state(int arm, int axis) const;
@@ -162,6 +171,7 @@ class DriveEmulator {
 
   uint64_t sync_count_[can::kMaxBuses] = {};
   uint64_t syncs_answered_ = 0;
+  std::atomic<uint64_t> published_syncs_{0};  // syncs_answered_ once its step is complete (syncs())
   uint64_t steps_ = 0;
   hal_output_frame applied_{};
   hal_input_frame sample_{};

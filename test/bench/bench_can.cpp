@@ -76,12 +76,12 @@ int main(int argc, char** argv) {
   }
   int sv[2];
   if (socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv) != 0) return 1;
-  volatile bool stop = false;
+  std::atomic<bool> stop{false};
   std::thread far_side([&] { emulator.run(&sv[1], &stop, 0); });
   CanBackend* backend = can_backend_create(can, &sv[0], nullptr, &hal_err);
   if (!backend) {
     std::fprintf(stderr, "bench_can: %s\n", hal_err.message);
-    stop = true;
+    stop.store(true, std::memory_order_release);
     far_side.join();
     return 1;
   }
@@ -147,7 +147,7 @@ int main(int argc, char** argv) {
   }
   const CanBackendStats stats = can_backend_stats(backend);
   can_backend_destroy(backend);
-  stop = true;
+  stop.store(true, std::memory_order_release);
   far_side.join();
   close(sv[0]);
   close(sv[1]);

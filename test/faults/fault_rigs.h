@@ -283,7 +283,7 @@ class CanRig : public Rig {
       backend_fd_[b] = sv[0];
       emulator_fd_[b] = sv[1];
     }
-    stop_ = false;
+    stop_.store(false, std::memory_order_relaxed);  // the thread starts after this
     thread_ = std::thread([this] { emulator_->run(emulator_fd_, &stop_, 0); });
     can::CanClock cc{&clock_, fake_now, fake_sleep_until};
     hal_error e{};
@@ -297,7 +297,7 @@ class CanRig : public Rig {
   void close_bus() {
     if (backend_) can::can_backend_destroy(backend_);
     backend_ = nullptr;
-    stop_ = true;
+    stop_.store(true, std::memory_order_release);
     if (thread_.joinable()) thread_.join();
     for (int b = 0; b < can::kMaxBuses; ++b) {
       if (backend_fd_[b] >= 0) ::close(backend_fd_[b]);
@@ -318,7 +318,7 @@ class CanRig : public Rig {
   int emulator_fd_[can::kMaxBuses] = {-1, -1, -1, -1};
   FakeClock clock_;
   int64_t clock_offset_ns_ = 0;
-  volatile bool stop_ = false;
+  std::atomic<bool> stop_{false};
   std::thread thread_;
   can::CanBackend* backend_ = nullptr;
 };

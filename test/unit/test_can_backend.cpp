@@ -72,7 +72,7 @@ struct CanRig {
   int backend_fd[kMaxBuses] = {-1, -1, -1, -1};
   int emulator_fd[kMaxBuses] = {-1, -1, -1, -1};
   FakeClock clock;
-  volatile bool stop = false;
+  std::atomic<bool> stop{false};
   std::thread thread;
   CanBackend* backend = nullptr;
   hal_error error{};
@@ -130,7 +130,7 @@ struct CanRig {
 
   ~CanRig() {
     if (backend) can_backend_destroy(backend);
-    stop = true;
+    stop.store(true, std::memory_order_release);
     if (thread.joinable()) thread.join();
     for (int b = 0; b < kMaxBuses; ++b) {
       if (backend_fd[b] >= 0) close(backend_fd[b]);
@@ -170,9 +170,9 @@ bool hold_tick(void* context, const hal_input_frame& in, hal_output_frame& out) 
 }
 
 // The emulator answers in its own thread; with a delay it may still be working on the last SYNC.
+// Its state (applied(), steps()) is read only after this: syncs() is the hand-off.
 void settle(CanRig& rig) {
   for (int i = 0; i < 2000 && rig.emulator.syncs() < can_backend_stats(rig.backend).syncs; ++i) usleep(1000);
-  usleep(2000);
 }
 
 bool every_arm_disabled(const hal_output_frame& applied) {
@@ -209,6 +209,7 @@ TEST(CanBackend, StartsUpEnablesTheDrivesAndMirrorsTheSimulatedState) {
   ASSERT_TRUE(loop.start(rig.handle(), settings, callbacks));
   loop.run(20);
   EXPECT_EQ(loop.faults(), 0u);
+  settle(rig);
   EXPECT_TRUE(every_arm_powered(rig.emulator.applied()));
   EXPECT_EQ(rig.emulator.steps(), 19u);  // the first SYNC samples only
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
@@ -296,6 +297,7 @@ TEST_P(CanFault, EndsInTheSafeStateWithinOnePeriod) {
     if (report.latched) detected_tick = k;
   }
   ASSERT_GE(detected_tick, 0) << "no fault reported for " << fc.fault;
+  settle(rig);
   EXPECT_TRUE(every_arm_powered(rig.emulator.applied())) << "the arms were powered until the fault was seen";
   hal_fault_report report{};
   socketcan_hal_methods.faults(as_hal_backend(rig.backend), &report);

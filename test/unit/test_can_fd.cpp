@@ -389,7 +389,7 @@ struct FdRig {
   int backend_fd[kMaxBuses] = {-1, -1, -1, -1};
   int emulator_fd[kMaxBuses] = {-1, -1, -1, -1};
   FakeClock clock;
-  volatile bool stop = false;
+  std::atomic<bool> stop{false};
   std::thread thread;
   CanBackend* backend = nullptr;
   hal_error error{};
@@ -434,7 +434,7 @@ struct FdRig {
   hal_handle handle() const { return hal_handle{&socketcan_hal_methods, as_hal_backend(backend)}; }
   ~FdRig() {
     if (backend) can_backend_destroy(backend);
-    stop = true;
+    stop.store(true, std::memory_order_release);
     if (thread.joinable()) thread.join();
     for (int b = 0; b < kMaxBuses; ++b) {
       if (backend_fd[b] >= 0) close(backend_fd[b]);
@@ -477,6 +477,12 @@ void start_loop(FdRig& rig, Hold* hold, ControlLoop* loop) {
   ASSERT_TRUE(loop->start(rig.handle(), settings, callbacks));
 }
 
+// The emulator answers in its own thread: its state (sample(), applied()) is read only once it
+// has answered every SYNC the backend sent (syncs() is the hand-off).
+void settle(FdRig& rig) {
+  for (int i = 0; i < 2000 && rig.emulator.syncs() < can_backend_stats(rig.backend).syncs; ++i) usleep(1000);
+}
+
 }  // namespace
 
 TEST(CanFdBackend, RunsAtOneKilohertzWithOnePackedFramePerArmAndDirection) {
@@ -503,6 +509,7 @@ TEST(CanFdBackend, RunsAtOneKilohertzWithOnePackedFramePerArmAndDirection) {
   EXPECT_GE(after.frames_received - before.frames_received, 50u * (4u + 3u));
   EXPECT_LT(after.frames_received - before.frames_received, 50u * (4u + 3u) + 2u * 33u);
   EXPECT_EQ(after.stale_axes, 0u);
+  settle(rig);
   // What the controller read is the emulator's sample to the bus's resolution, every drive enabled
   // (the packed status byte), and the masters' drives apply the torques the controller sent.
   const hal_input_frame& got = loop.last_input();
@@ -554,8 +561,7 @@ TEST_P(CanFdFault, IsNamedAndEndsInTheSafeState) {
   EXPECT_TRUE(report.latched & fc.bit) << std::hex << report.latched;
   EXPECT_NE(std::string(report.last_message).find(fc.message), std::string::npos) << report.last_message;
   loop.step();
-  for (int i = 0; i < 2000 && rig.emulator.syncs() < can_backend_stats(rig.backend).syncs; ++i) usleep(1000);
-  usleep(2000);
+  settle(rig);
   for (int a = 0; a < HAL_ARM_COUNT; ++a) EXPECT_EQ(rig.emulator.applied().arm[a].mode, HAL_MODE_DISABLED) << fc.fault;
 }
 
