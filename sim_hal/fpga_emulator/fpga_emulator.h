@@ -33,7 +33,10 @@
 //                     open and the chain cuts every amplifier of the board while it lasts
 // Threading: create(), inject() and the accessors may be called from any thread; the
 // simulation (sim()) belongs to whoever holds lock(). In lockstep the emulator touches it only
-// after a complete post, so the controller's thread may use it between its ticks unlocked.
+// after a complete post, so between the controller's ticks it is idle; the controller learns
+// that through the register window (the clock it waits for), which the emulator and the backend
+// map at different addresses, so ThreadSanitizer does not see that ordering. A test that reads
+// the simulation after its ticks takes lock() once first (test_fpga_scenarios' run_ms).
 #pragma once
 
 #include <atomic>

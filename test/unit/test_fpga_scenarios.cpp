@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -100,9 +101,16 @@ struct FpgaRig {
 
   // What the test did to the simulation since the last tick (operator actions, placing an arm)
   // is latched by the boards at the same instant, as the sim backend's next read would show it.
+  // The hand-off of the simulation between the test and the board thread is the emulator's
+  // mutex: republish() takes it before the ticks (the test's writes reach the next cycle), and
+  // the lock after them orders that cycle's writes before the test's reads. In lockstep the
+  // board thread has finished that cycle by then (the loop waited for its clock), so the lock
+  // does not wait; the clock itself cannot serve as the hand-off for ThreadSanitizer, because
+  // the emulator and the backend map the register window at different addresses.
   void run_ms(int ms) {
     emulator->republish();
     loop.run(static_cast<uint64_t>(ms));
+    const std::lock_guard<std::mutex> cycle_done(emulator->lock());
   }
   int64_t now() const { return sim->now_ns(); }
   sim::ScriptedOperator& op() { return sim->scripted_operator(); }
