@@ -19,6 +19,12 @@ endif
 # can hide a missing ordering but cannot make it report a race that is not there.
 ifneq ($(filter thread,$(subst $(comma), ,$(SAN))),)
 CXXFLAGS += -Wno-tsan
+# GLib's GMutex and GCond, and the first lock of a GStaticRecMutex, synchronise liblcm's threads
+# in ways TSan cannot see (test/san/tsan_glib_sync.cpp): every TSan binary links the shim that
+# tells it.
+TSAN_GLIB_OBJ := $(BUILD)/obj/test/san/tsan_glib_sync.cpp.o
+LDLIBS += $(TSAN_GLIB_OBJ)
+$(SUTURE) $(TEST_BINS) $(FAULTS_TEST): $(TSAN_GLIB_OBJ)
 endif
 
 SAN_ASAN_BUILD := build/san-address-undefined
@@ -27,7 +33,9 @@ SAN_ALL_TESTS := $(patsubst test/unit/%.cpp,%,$(TEST_SRC))
 
 # The tests with threads or processes of their own, and what they exercise:
 #   test_mailbox                msgs::Mailbox, the receive thread -> control tick handover
-#   test_can_backend            the CAN drive emulator's thread against the controller's backend
+#   test_can_backend, test_can_fd
+#                               the CAN drive emulator's thread against the controller's backend
+#                               (classic and FD frames)
 #   test_fpga_registers, test_fpga_safety, test_fpga_scenarios
 #                               the FPGA emulator's board thread against the seqlock reader
 #   test_fpga_process           the emulator as its own process
@@ -40,7 +48,7 @@ SAN_ALL_TESTS := $(patsubst test/unit/%.cpp,%,$(TEST_SRC))
 #                               receive thread and telemetry drain
 #   test_study, test_study_shards, test_study_interrupt
 #                               the study's worker threads (`suture study --jobs 2`) and SIGINT
-SAN_TSAN_TESTS := test_mailbox test_can_backend test_fpga_registers test_fpga_safety test_fpga_scenarios test_fpga_process \
+SAN_TSAN_TESTS := test_mailbox test_can_backend test_can_fd test_fpga_registers test_fpga_safety test_fpga_scenarios test_fpga_process \
   test_event_log test_lcm_messages test_lcm_message_telemetry test_lcm_message_allocation test_lcm_sides \
   test_lcm_processes test_study test_study_shards test_study_interrupt
 
