@@ -29,7 +29,7 @@ FUZZ_BINS := $(patsubst test/fuzz/%.cpp,$(FUZZ_DIR)/bin/%,$(FUZZ_SRC))
 FUZZ_LIB_SRC := core/config/config_keys.cpp core/config/config_messages.cpp core/config/config_parser.cpp \
   core/model/dynamics.cpp core/model/friction_file.cpp core/model/joint_friction.cpp core/model/kinematics.cpp \
   core/model/text_encoding.cpp core/model/urdf_loader.cpp core/model/urdf_validation.cpp core/robot/arm_set.cpp core/safety/received_bounds.cpp \
-  hal/socketcan/canopen.cpp hal/fpga/fpga_arm_map.cpp hal/fpga/fpga_backend.cpp hal/fpga/fpga_window.cpp \
+  hal/socketcan/canopen.cpp hal/socketcan/canfd_frames.cpp hal/fpga/fpga_arm_map.cpp hal/fpga/fpga_backend.cpp hal/fpga/fpga_window.cpp \
   hal/fpga/joint_servo.cpp msgs/auth.cpp msgs/lcm_bus.cpp msgs/lcm_log_reader.cpp msgs/message_checks.cpp msgs/type_fingerprints.cpp \
   app/config_file.cpp app/world_motion.cpp
 fuzz_obj_of = $(patsubst %,$(FUZZ_DIR)/obj/%.o,$(1))

@@ -1,7 +1,7 @@
 // Writes the seed corpora of the generated kinds under test/fuzz/corpus/<target>/ (the copied
 // kinds, configuration files, URDFs and motion files, come from config/ in test/fuzz/fuzz.mk):
 // real LCM messages from the generated encoders, real CAN frames from the frame builders of
-// hal/socketcan/canopen.h, healthy and faulty FPGA register snapshots from the shipped
+// hal/socketcan/canopen.h and the CAN FD ones of canfd_frames.h, healthy and faulty FPGA register snapshots from the shipped
 // configuration's board maps, a short LCM log written by liblcm, and authenticated messages
 // sealed by msgs/auth.h (with the fuzz target's keyring) plus key files as keygen writes them. Run by `make fuzz-seeds`;
 // the output is committed, so that the campaign starts from the same seeds everywhere.
@@ -22,6 +22,7 @@
 #include "hal/fpga/fpga_arm_map.h"
 #include "hal/fpga/fpga_backend.h"
 #include "hal/fpga/fpga_registers.h"
+#include "hal/socketcan/canfd_frames.h"
 #include "hal/socketcan/canopen.h"
 #include "msgs/auth.h"
 #include "msgs/lcm_bus.h"
@@ -282,6 +283,60 @@ void can_frames() {
   write_seed("fuzz_can_frames", "drive_start_up", start_up);
 }
 
+// fuzz_canfd_frames: 71-byte records (count i8, can_id LE, len, flags, 64 data bytes).
+void append_fd_frame(std::vector<uint8_t>* out, int count, const canfd_frame& f) {
+  out->push_back(static_cast<uint8_t>(static_cast<int8_t>(count)));
+  for (int i = 0; i < 4; ++i) out->push_back(static_cast<uint8_t>(f.can_id >> (8 * i)));
+  out->push_back(f.len);
+  out->push_back(f.flags);
+  out->insert(out->end(), f.data, f.data + CANFD_MAX_DLEN);
+}
+
+void canfd_frames() {
+  using namespace suture::can;
+  // The FD layout of the shipped arms: a PSM's 7 axes (56 bytes, padded to 64), an MTM's 8 (64),
+  // a 5-axis arm (40, padded to 48); positions at both ends of the 24-bit field.
+  can::PackedAxisFeedback axes[kFdMaxAxes];
+  for (int k = 0; k < kFdMaxAxes; ++k) {
+    axes[k].position = (k % 2 ? -1 : 1) * 1000 * (k + 1);
+    axes[k].velocity = static_cast<int16_t>(-300 * k);
+    axes[k].current = static_cast<int16_t>(50 * k - 100);
+    axes[k].status = static_cast<uint8_t>(statusword_of(DriveState::kOperationEnabled));
+  }
+  axes[0].position = kFdPositionMax;
+  axes[1].position = -kFdPositionMax;
+  const int16_t currents[8] = {-500, 0, 1, 32767, -32768, 12, 300, -7};
+  const int32_t positions[7] = {99999, -99999, 0, 2147483647, -2147483647, 1, -1};
+  const struct {
+    const char* name;
+    int count;
+    canfd_frame frame;
+  } frames[] = {
+      {"feedback_psm", 7, packed_feedback_frame(21, axes, 7, true)},
+      {"feedback_mtm", 8, packed_feedback_frame(1, axes, 8, true)},
+      {"feedback_five_axes", 5, packed_feedback_frame(31, axes, 5, false)},
+      {"targets_current_mtm", 8, packed_current_targets_frame(1, currents, 8, true)},
+      {"targets_position_psm", 7, packed_i32_targets_frame(21, positions, 7, true)},
+      {"io_as_short_fd", 1, make_fd_frame(0x180 + 41, io_frame(41, kIoClutch | kIoOperatorPresent).data, 1, true)},
+      {"trocar_as_short_fd", 4, make_fd_frame(0x180 + 42, trocar_frame(42, 1200, kTrocarInvalid).data, 4, true)},
+  };
+  std::vector<uint8_t> all;
+  for (const auto& f : frames) {
+    std::vector<uint8_t> one;
+    append_fd_frame(&one, f.count, f.frame);
+    write_seed("fuzz_canfd_frames", f.name, one);
+    append_fd_frame(&all, f.count, f.frame);
+  }
+  // What the drive emulator's "corrupt" fault sends: the PSM's feedback cut to 48 bytes.
+  canfd_frame cut = packed_feedback_frame(21, axes, 7, true);
+  cut.len = 48;
+  std::vector<uint8_t> corrupt;
+  append_fd_frame(&corrupt, 7, cut);
+  write_seed("fuzz_canfd_frames", "feedback_psm_cut", corrupt);
+  append_fd_frame(&all, 7, cut);
+  write_seed("fuzz_canfd_frames", "all_frames", all);
+}
+
 // fuzz_fpga_snapshot: [arm byte], then per snapshot [command byte][clock u64 LE][boards 0-7,
 // 0x68 bytes each].
 void put32(std::vector<uint8_t>* out, size_t at, uint32_t v) {
@@ -454,6 +509,7 @@ int main(int argc, char** argv) {
   }
   lcm_log(lcm_messages());
   can_frames();
+  canfd_frames();
   fpga_snapshots(config);
   auth_envelope();
   return 0;
