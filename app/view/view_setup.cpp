@@ -53,7 +53,7 @@ bool read_text(const std::string& path, std::string* text) {
 }  // namespace
 
 bool load_view_setup(const std::string& config_path, const std::string& web, ViewSetup* setup, std::string* error) {
-  auto config = std::make_unique<Config>();
+  auto config = std::make_unique<RunConfig>();
   ConfigErrors errors;
   if (!load_config(config_path.c_str(), config.get(), &errors)) {
     *error = config_path + ": " + (errors.messages.empty() ? "invalid configuration" : errors.messages.front());
