@@ -2,6 +2,7 @@
 // replay of a study log or a live `suture study --realtime`. It reads the page's own state
 // (window.sutureView) while the run plays and checks it against what the LCM log says
 // (test/view/lcm_expect.py, read with Python's lcm module, not by the view):
+// (the screenshot is taken during an insertion or extraction, where the needle faces the camera)
 //   - both PSMs drawn from their URDFs, their joints updating (distinct values over time);
 //     (the view is started with --wait-client, so the run starts when the page has subscribed)
 //   - the needle and the stitch frame appear and update (the needle moves);
@@ -109,7 +110,7 @@ function screenshotCheck(file, points) {
     }
     if (s.stitch) stitchUpdates = Math.max(stitchUpdates, s.stitch.updates);
     if (s.fnt !== null) fntSeen++;
-    if (!shot && s.needle && s.screen.length > 10 && s.fsm === "insertion_active") {
+    if (!shot && s.needle && s.screen.length > 10 && /^(insertion|extraction)_active$/.test(s.fsm)) {
       // Frozen: the page holds its messages and its camera, so the screenshot is of the frame
       // whose needle points it reports.
       const file = path.join(args.out, `${name}-needle.png`);

@@ -101,7 +101,7 @@ if wanted browser-live; then
     pids+=($!)
     if wait_http "$port"; then
       node test/view/browser_test.cjs --url "http://127.0.0.1:$port/" --out "$out" --name live \
-        --expect "$work/expect-live.json" --seconds 40 --final >"$work/browser-live.log" 2>&1 &
+        --expect "$work/expect-live.json" --seconds 30 --final >"$work/browser-live.log" 2>&1 &
       node_pid=$!
       sleep 1  # the page loads first; the FSM starts at rest either way
       "$suture" study --realtime --lcm-url "$url" --subjects 1 --paradigms supervised --seed 2 \
