@@ -9,9 +9,9 @@
 # Where the running kernel has CAN (a controller box, a stock distribution kernel) the cases run
 # here on vcan0/vcan1 (created with modprobe vcan / ip link when missing, which needs root).
 # Otherwise Debian's kernel boots under QEMU (TCG) with an initramfs of busybox, the CAN modules,
-# the programs and their libraries; the results come back over a second serial port.
-# Everything the VM needs comes from Debian packages at run time (qemu-system-x86, busybox-static,
-# cpio, the linux-image package by apt-get download), kept under BUILD/hil, never committed.
+# the programs and their libraries; the results come back over a second serial port (the guest's
+# machinery is tools/vm.sh, shared with tools/two_hosts.sh). Everything the VM needs comes from
+# Debian packages at run time, kept under BUILD/hil, never committed.
 #
 # Exit 0: every check passed; 77: skipped (a tool is missing; the reason is printed); else 1.
 # The last line is "HIL: N passed, N failed" (or "HIL skipped: why").
@@ -67,76 +67,28 @@ if kernel_has_can; then
   echo "hil: this kernel has CAN: running on vcan0/vcan1 here"
   test/hil/run_cases.sh "$suture" "$controller" "$config" "$work/out" ${HIL_CASES:-}
 else
-  for tool in qemu-system-x86_64 cpio gzip; do
-    command -v "$tool" >/dev/null || skip "this kernel has no CAN and $tool is missing (make deps installs qemu-system-x86, cpio)"
-  done
-  busybox=$(command -v busybox || true)
-  [ -n "$busybox" ] && file -L "$busybox" 2>/dev/null | grep -q 'statically linked' ||
-    skip "this kernel has no CAN and there is no static busybox (Debian package busybox-static)"
-  # Debian's kernel, downloaded once.
-  kdir=$work/kernel
-  if [ ! -f "$kdir/vmlinuz" ]; then
-    rm -rf "$kdir" && mkdir -p "$kdir"
-    pkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/{print $2; exit}')
-    if [ -z "$pkg" ] && [ "$(id -u)" = 0 ]; then
-      apt-get update -q >/dev/null 2>&1
-      pkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/{print $2; exit}')
-    fi
-    [ -n "$pkg" ] || skip "apt knows no linux-image-amd64 package to boot"
-    (cd "$kdir" && apt-get download "$pkg" >/dev/null 2>&1) || skip "apt-get download $pkg failed"
-    dpkg -x "$kdir"/*.deb "$kdir/root" || fail "dpkg -x of $pkg failed"
-    cp "$kdir"/root/boot/vmlinuz-* "$kdir/vmlinuz"
-    rm -f "$kdir"/*.deb
-  fi
+  . tools/vm.sh
+  vm_kernel "$work/kernel"
   # The initramfs: busybox, the CAN modules, the programs with their libraries, the configuration.
   rd=$work/initramfs
-  rm -rf "$rd" && mkdir -p "$rd"/{bin,dev,proc,sys,tmp,out,hil/config,lib/can}
-  cp "$busybox" "$rd/bin/busybox"
-  for mod in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
-    found=$(find "$kdir/root/lib/modules" -path "*/kernel/$mod*" | head -n 1)
-    [ -n "$found" ] || continue
-    case "$found" in
-      *.xz) xz -dc "$found" > "$rd/lib/can/$(basename "${found%.xz}")" ;;
-      *.zst) zstd -dqc "$found" > "$rd/lib/can/$(basename "${found%.zst}")" ;;
-      *) cp "$found" "$rd/lib/can/" ;;
-    esac
+  vm_initramfs_begin "$rd"
+  for mod in net/can/can.ko drivers/net/can/dev/can-dev.ko net/can/can-raw.ko; do
+    vm_add_module "$rd" "$mod" >/dev/null   # built in where the package lacks it
   done
-  [ -f "$rd/lib/can/vcan.ko" ] || fail "the kernel package has no vcan module"
-  for prog in "$suture" "$controller" "$(command -v candump)" "$(command -v cansend)"; do
-    cp "$prog" "$rd/bin/"
-    ldd "$prog" | awk '/=> \//{print $3} /^\t\/lib/{print $1}' | while read -r lib; do
-      mkdir -p "$rd$(dirname "$lib")"
-      cp -L "$lib" "$rd$lib"
-    done
-  done
+  why=$(vm_add_module "$rd" drivers/net/can/vcan.ko) || fail "$why"
+  vm_add_program "$rd" /bin "$suture" "$controller" "$(command -v candump)" "$(command -v cansend)"
+  mkdir -p "$rd/hil/config/urdf"
   cp "$config" "$fd_config" "$rd/hil/config/"
-  mkdir -p "$rd/hil/config/urdf" && cp config/urdf/*.urdf "$rd/hil/config/urdf/"
+  cp config/urdf/*.urdf "$rd/hil/config/urdf/"
   cp test/hil/run_cases.sh "$rd/hil/"
-  cat > "$rd/init" <<'INIT'
-#!/bin/busybox sh
-/bin/busybox --install -s /bin
-mount -t proc proc /proc; mount -t sysfs sys /sys; mount -t devtmpfs dev /dev
-for m in can can-dev can-raw vcan; do [ -f /lib/can/$m.ko ] && insmod /lib/can/$m.ko; done
-for d in vcan0 vcan1; do ip link add dev $d type vcan && ip link set $d mtu 72 && ip link set $d up; done
-ip link set lo up
-echo "hil-guest: vcan up (MTU $(cat /sys/class/net/vcan0/mtu)), running the cases"
-/hil/run_cases.sh /bin/suture /bin/hil_controller /hil/config/hil_can.json /out @CASES@
-(cd /out && tar cf - . | gzip | base64) > /dev/ttyS1
-echo "hil-guest: done"
-poweroff -f
+  vm_write_init "$rd" <<INIT
+for d in vcan0 vcan1; do ip link add dev \$d type vcan && ip link set \$d mtu 72 && ip link set \$d up; done
+echo "hil-guest: vcan up (MTU \$(cat /sys/class/net/vcan0/mtu)), running the cases"
+/hil/run_cases.sh /bin/suture /bin/hil_controller /hil/config/hil_can.json /out ${HIL_CASES:-}
 INIT
-  sed -i "s/@CASES@/${HIL_CASES:-}/" "$rd/init"
-  chmod +x "$rd/init"
-  (cd "$rd" && find . | cpio -o -H newc --quiet | gzip -1) > "$work/initrd.gz"
-  rm -f "$work/guest-data.txt"
-  echo "hil: booting $(basename "$(ls "$kdir"/root/boot/vmlinuz-*)") under qemu (TCG)"
-  start=$(date +%s)
-  timeout 900 qemu-system-x86_64 -accel tcg -m 768 -smp ${HIL_SMP:-2} -display none -no-reboot -monitor none \
-    -kernel "$kdir/vmlinuz" -initrd "$work/initrd.gz" -append "console=ttyS0 quiet panic=-1" \
-    -serial stdio -serial "file:$work/guest-data.txt" < /dev/null > "$work/guest-console.txt" 2>&1
-  grep '^hil' "$work/guest-console.txt"
-  echo "hil: guest ran $(( $(date +%s) - start )) s"
-  [ -s "$work/guest-data.txt" ] || fail "the guest sent no results (console: $work/guest-console.txt)"
-  tr -d '\r' < "$work/guest-data.txt" | base64 -d | tar xzf - -C "$work/out" || fail "cannot unpack the guest's results"
+  echo "hil: booting $(vm_kernel_name) under qemu (TCG)"
+  VM_SMP=${HIL_SMP:-2} vm_boot "$work" "$rd" "$work/out"
+  grep -E '^(hil|guest)' "$work/guest-console.txt"
+  echo "hil: guest ran $VM_GUEST_S s"
 fi
 python3 test/hil/check_hil.py "$work/out" "$work/ref" "$dbc" "$config" "$fd_dbc" "$fd_config"
