@@ -290,6 +290,12 @@ Verdict check_message(const suture_msgs_loop_stats_t& m, const ContentLimits& li
   c.range(m.worst_lateness_ns, 0, INT64_MAX, "negative lateness").range(m.last_tick_ns, 0, INT64_MAX, "negative tick time");
   c.range(m.worst_tick_ns, 0, INT64_MAX, "negative tick time").range(m.read_failures, 0, INT64_MAX, "negative read failures");
   c.range(m.wall_overruns, 0, m.ticks, "wall overruns outside [0, ticks]").range(m.worst_wall_lateness_ns, 0, INT64_MAX, "negative wall lateness");
+  c.range(m.stats_window_samples, 0, INT32_MAX, "negative window").range(m.stats_windows, 0, INT64_MAX, "negative windows");
+  c.finite(m.period_mean_ns, "period mean not finite").finite(m.period_sd_ns, "period sd not finite");
+  c.finite(m.compute_mean_ns, "compute mean not finite").finite(m.compute_sd_ns, "compute sd not finite");
+  c.require(m.period_sd_ns >= 0.0 && m.compute_sd_ns >= 0.0, Reject::kRange, "negative standard deviation");
+  c.require(m.period_min_ns <= m.period_max_ns && m.compute_min_ns <= m.compute_max_ns, Reject::kRange,
+            "period statistics: minimum above maximum");
   return c.verdict();
 }
 

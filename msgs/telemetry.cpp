@@ -161,6 +161,16 @@ void Telemetry::publish_snapshot(const hal_input_frame& in, const LoopStatistics
     m.faults = static_cast<int32_t>(faults);
     m.wall_overruns = static_cast<int64_t>(stats.wall_overruns);
     m.worst_wall_lateness_ns = stats.worst_wall_lateness_ns;
+    m.stats_window_samples = static_cast<int32_t>(stats.compute.samples);
+    m.stats_windows = static_cast<int64_t>(stats.windows);
+    m.period_mean_ns = stats.period.mean_ns;
+    m.period_sd_ns = stats.period.sd_ns;
+    m.period_min_ns = stats.period.min_ns;
+    m.period_max_ns = stats.period.max_ns;
+    m.compute_mean_ns = stats.compute.mean_ns;
+    m.compute_sd_ns = stats.compute.sd_ns;
+    m.compute_min_ns = stats.compute.min_ns;
+    m.compute_max_ns = stats.compute.max_ns;
     loop_stats_.publish(m);
   }
 }

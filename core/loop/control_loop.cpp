@@ -1,5 +1,6 @@
 #include "core/loop/control_loop.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -19,6 +20,27 @@ void fill_safe_output(const hal_input_frame& in, hal_output_frame& out) {
   }
 }
 
+void IntervalAccumulator::add(int64_t sample_ns) {
+  ++count_;
+  const double x = static_cast<double>(sample_ns);
+  const double delta = x - mean_;
+  mean_ += delta / count_;
+  m2_ += delta * (x - mean_);
+  if (count_ == 1 || sample_ns < min_) min_ = sample_ns;
+  if (count_ == 1 || sample_ns > max_) max_ = sample_ns;
+}
+
+IntervalStatistics IntervalAccumulator::result() const {
+  IntervalStatistics r;
+  r.samples = count_;
+  if (count_ == 0) return r;
+  r.mean_ns = mean_;
+  r.sd_ns = std::sqrt(m2_ > 0.0 ? m2_ / count_ : 0.0);
+  r.min_ns = min_;
+  r.max_ns = max_;
+  return r;
+}
+
 bool ControlLoop::start(const hal_handle& hal, const LoopSettings& settings, const LoopCallbacks& callbacks) {
   if (!(settings.rate_hz > 0.0) || !hal.methods || !callbacks.controller) return false;
   hal_ = hal;
@@ -28,6 +50,12 @@ bool ControlLoop::start(const hal_handle& hal, const LoopSettings& settings, con
   next_deadline_ns_ = hal_.methods->now_ns(hal_.backend) + period_ns_;
   faults_ = 0;
   stats_ = LoopStatistics{};
+  window_ticks_ = settings.stats_window_ticks > 0
+                      ? settings.stats_window_ticks
+                      : static_cast<uint32_t>(std::max(1.0, std::round(settings.rate_hz)));
+  previous_wall_start_ = 0;
+  period_window_.reset();
+  compute_window_.reset();
   std::memset(&in_, 0, sizeof in_);
   std::memset(&out_, 0, sizeof out_);
   std::memset(&hal_report_, 0, sizeof hal_report_);
@@ -66,6 +94,16 @@ void ControlLoop::step() {
       ++stats_.wall_overruns;
       stats_.last_wall_overrun_tick = stats_.ticks;
       if (wall_lateness > stats_.worst_wall_lateness_ns) stats_.worst_wall_lateness_ns = wall_lateness;
+    }
+    if (stats_.ticks > 1) period_window_.add(wall_start - previous_wall_start_);
+    previous_wall_start_ = wall_start;
+    compute_window_.add(stats_.last_tick_ns);
+    if (compute_window_.count() >= window_ticks_) {
+      stats_.period = period_window_.result();
+      stats_.compute = compute_window_.result();
+      ++stats_.windows;
+      period_window_.reset();
+      compute_window_.reset();
     }
   }
 

@@ -17,6 +17,13 @@
 // a wall overrun when that span exceeds one period. Wall overruns are reported (statistics,
 // loop/stats), not a fault: on a real HAL its clock is the wall clock and `overruns` latches.
 // What they do not see is time the thread waited to be scheduled between ticks.
+//
+// Period statistics in the dVRK's manner (its mtsIntervalStatistics, published as
+// period_statistics): over a window of LoopSettings::stats_window_ticks ticks, the mean, standard
+// deviation (population: the root of the mean squared deviation), minimum and maximum of the
+// period (wall clock from one tick's start to the next one's) and of the compute time (read..
+// telemetry, last_tick_ns). Each full window replaces the previous one in LoopStatistics and the
+// next window starts empty; nothing is allocated (Welford's running mean and sum of squares).
 #pragma once
 
 #include <cstdint>
@@ -24,6 +31,31 @@
 #include "hal/hal.h"
 
 namespace suture {
+
+// Mean, standard deviation (population), minimum and maximum of `samples` intervals, ns.
+struct IntervalStatistics {
+  double mean_ns = 0.0;
+  double sd_ns = 0.0;
+  int64_t min_ns = 0;
+  int64_t max_ns = 0;
+  uint32_t samples = 0;
+};
+
+// Welford's running mean and sum of squared deviations: numerically stable, no allocation.
+class IntervalAccumulator {
+ public:
+  void add(int64_t sample_ns);
+  uint32_t count() const { return count_; }
+  IntervalStatistics result() const;
+  void reset() { *this = IntervalAccumulator(); }
+
+ private:
+  uint32_t count_ = 0;
+  double mean_ = 0.0;
+  double m2_ = 0.0;
+  int64_t min_ = 0;
+  int64_t max_ = 0;
+};
 
 struct LoopStatistics {
   uint64_t ticks = 0;
@@ -40,6 +72,10 @@ struct LoopStatistics {
   uint64_t wall_overruns = 0;
   int64_t worst_wall_lateness_ns = 0;
   uint64_t last_wall_overrun_tick = 0;
+  // The latest full window of period statistics (windows == 0: none yet; wall clock only).
+  IntervalStatistics period;
+  IntervalStatistics compute;
+  uint64_t windows = 0;
 };
 
 enum class LoopFault : uint32_t {
@@ -56,6 +92,8 @@ struct LoopSettings {
   // Monotonic wall clock, ns; must not allocate or block (a vDSO clock read). nullptr: no wall
   // accounting (last_tick_ns, worst_tick_ns and the wall_* statistics stay 0).
   int64_t (*wall_clock_ns)() = nullptr;
+  // Ticks per window of the period statistics; 0: one second's worth (rate_hz ticks).
+  uint32_t stats_window_ticks = 0;
 };
 
 // What runs inside a tick. `controller` fills the output frame from the input frame and returns
@@ -105,6 +143,10 @@ class ControlLoop {
   hal_input_frame in_{};
   hal_output_frame out_{};
   hal_fault_report hal_report_{};
+  uint32_t window_ticks_ = 0;
+  int64_t previous_wall_start_ = 0;
+  IntervalAccumulator period_window_;
+  IntervalAccumulator compute_window_;
 };
 
 }  // namespace suture

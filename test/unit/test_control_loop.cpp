@@ -1,6 +1,8 @@
 // The loop against a scripted fake backend whose clock the test controls.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "core/loop/control_loop.h"
@@ -334,4 +336,90 @@ TEST(ControlLoop, ReadsTheBackendsFaultsEveryTickAndHandsThemToTheControllerFirs
   if (test_support::allocation_counting_active()) {
     EXPECT_EQ(allocations, 0u);
   }
+}
+
+// Period statistics (the dVRK's manner): the wall clock is scripted per tick, a compute time in
+// the read and a gap in the sleep, so the period and compute samples are known exactly; the
+// loop's windowed mean, sd, min and max must equal a two-pass computation over the same samples.
+namespace {
+std::vector<int64_t> g_compute_ns, g_gap_ns;
+size_t g_scripted_read = 0, g_scripted_sleep = 0;
+int scripted_read(hal_backend* b, hal_input_frame* in) {
+  g_wall_ns += g_compute_ns[g_scripted_read++ % g_compute_ns.size()];
+  return fake_read(b, in);
+}
+void scripted_sleep(hal_backend* b, int64_t deadline) {
+  g_wall_ns += g_gap_ns[g_scripted_sleep++ % g_gap_ns.size()];
+  fake_sleep(b, deadline);
+}
+const hal_methods kScriptedMethods = {HAL_INTERFACE_VERSION_MIN, "scripted", nullptr, scripted_read, fake_write,
+                                      fake_now, scripted_sleep, fake_faults, fake_close, nullptr};
+
+IntervalStatistics two_pass(const std::vector<int64_t>& v) {
+  long double sum = 0;
+  for (int64_t x : v) sum += x;
+  const long double mean = sum / v.size();
+  long double sq = 0;
+  for (int64_t x : v) sq += (x - mean) * (x - mean);
+  IntervalStatistics r;
+  r.mean_ns = static_cast<double>(mean);
+  r.sd_ns = static_cast<double>(std::sqrt(sq / v.size()));
+  r.min_ns = *std::min_element(v.begin(), v.end());
+  r.max_ns = *std::max_element(v.begin(), v.end());
+  r.samples = static_cast<uint32_t>(v.size());
+  return r;
+}
+}  // namespace
+
+TEST(ControlLoop, PeriodStatisticsOverAWindowEqualATwoPassComputationOverTheSameSamples) {
+  // 667 us of work and gap on average at 1.5 kHz, with a spread and one outlier.
+  uint64_t state = 12345;
+  g_compute_ns.clear();
+  g_gap_ns.clear();
+  for (int k = 0; k < 3000; ++k) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    g_compute_ns.push_back(150000 + static_cast<int64_t>((state >> 33) % 100000));
+    g_gap_ns.push_back(500000 + static_cast<int64_t>((state >> 13) % 40000) - 20000 + (k == 1700 ? 900000 : 0));
+  }
+  g_scripted_read = g_scripted_sleep = 0;
+  g_wall_ns = 0;
+  FakeBackend backend;
+  Counting counting;
+  ControlLoop loop;
+  LoopSettings settings;
+  settings.rate_hz = 1500.0;
+  settings.wall_clock_ns = fake_wall_clock;
+  LoopCallbacks cb;
+  cb.context = &counting;
+  cb.controller = effort_controller;
+  ASSERT_TRUE(loop.start(hal_handle{&kScriptedMethods, reinterpret_cast<hal_backend*>(&backend)}, settings, cb));
+  loop.run(1499);
+  EXPECT_EQ(loop.statistics().windows, 0u) << "a window is 1500 ticks (one second at 1.5 kHz)";
+  loop.run(1);
+  ASSERT_EQ(loop.statistics().windows, 1u);
+  EXPECT_EQ(loop.statistics().compute.samples, 1500u);
+  EXPECT_EQ(loop.statistics().period.samples, 1499u) << "the first tick has no period before it";
+  const test_support::AllocationScope scope;
+  loop.run(1500);  // ticks 1501..3000: the second window
+  if (test_support::allocation_counting_active()) {
+    EXPECT_EQ(scope.allocations(), 0u);
+  }
+  const LoopStatistics& s = loop.statistics();
+  ASSERT_EQ(s.windows, 2u);
+  // The second window: ticks 1501..3000 (indices 1500..2999). A tick's compute time is its read's
+  // scripted work; the period before tick k+1 is tick k's work plus its sleep's gap.
+  std::vector<int64_t> compute(g_compute_ns.begin() + 1500, g_compute_ns.begin() + 3000), period;
+  for (int k = 1500; k < 3000; ++k) period.push_back(g_compute_ns[k - 1] + g_gap_ns[k - 1]);
+  const IntervalStatistics want_compute = two_pass(compute), want_period = two_pass(period);
+  EXPECT_EQ(s.compute.samples, 1500u);
+  EXPECT_EQ(s.period.samples, 1500u);
+  EXPECT_NEAR(s.compute.mean_ns, want_compute.mean_ns, 1e-6);
+  EXPECT_NEAR(s.compute.sd_ns, want_compute.sd_ns, 1e-6);
+  EXPECT_EQ(s.compute.min_ns, want_compute.min_ns);
+  EXPECT_EQ(s.compute.max_ns, want_compute.max_ns);
+  EXPECT_NEAR(s.period.mean_ns, want_period.mean_ns, 1e-6);
+  EXPECT_NEAR(s.period.sd_ns, want_period.sd_ns, 1e-6);
+  EXPECT_EQ(s.period.min_ns, want_period.min_ns);
+  EXPECT_EQ(s.period.max_ns, want_period.max_ns);
+  EXPECT_EQ(s.period.max_ns, g_compute_ns[1700] + g_gap_ns[1700]) << "the outlier is the maximum";
 }

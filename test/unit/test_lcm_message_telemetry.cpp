@@ -39,6 +39,9 @@ TEST_F(LcmTest, TelemetryPublishesEveryPresentArmAtTheDecimation) {
     stats.worst_tick_ns = 1000 + static_cast<int64_t>(t);
     stats.wall_overruns = t / 4;
     stats.worst_wall_lateness_ns = 500 + static_cast<int64_t>(t);
+    stats.windows = t / 7;
+    stats.period = IntervalStatistics{666666.5 + t, 1234.25, 600000 + static_cast<int64_t>(t), 700000, 1500};
+    stats.compute = IntervalStatistics{200000.0 + t, 99.5, 150000, 250000 + static_cast<int64_t>(t), 1500};
     telemetry.on_tick(in, out, stats, t == 20 ? static_cast<uint32_t>(LoopFault::kOverruns) : 0u);
     bus.handle_pending();
   }
@@ -63,6 +66,17 @@ TEST_F(LcmTest, TelemetryPublishesEveryPresentArmAtTheDecimation) {
   EXPECT_EQ(stats_inbox.got.back().worst_tick_ns, 1020);
   EXPECT_EQ(stats_inbox.got.back().wall_overruns, 5);
   EXPECT_EQ(stats_inbox.got.back().worst_wall_lateness_ns, 520);
+  // The period statistics of tick 20 (the dVRK's mean, sd, min, max of period and compute time).
+  EXPECT_EQ(stats_inbox.got.back().stats_windows, 2);
+  EXPECT_EQ(stats_inbox.got.back().stats_window_samples, 1500);
+  EXPECT_EQ(stats_inbox.got.back().period_mean_ns, 666686.5);
+  EXPECT_EQ(stats_inbox.got.back().period_sd_ns, 1234.25);
+  EXPECT_EQ(stats_inbox.got.back().period_min_ns, 600020);
+  EXPECT_EQ(stats_inbox.got.back().period_max_ns, 700000);
+  EXPECT_EQ(stats_inbox.got.back().compute_mean_ns, 200020.0);
+  EXPECT_EQ(stats_inbox.got.back().compute_sd_ns, 99.5);
+  EXPECT_EQ(stats_inbox.got.back().compute_min_ns, 150000);
+  EXPECT_EQ(stats_inbox.got.back().compute_max_ns, 250020);
   EXPECT_EQ(stats_inbox.got.back().rate_hz, 500.0);
   EXPECT_EQ(stats_inbox.got.back().faults, static_cast<int32_t>(LoopFault::kOverruns));
   for (int a = 0; a < HAL_ARM_COUNT; ++a) EXPECT_EQ(js[a].counters().rejected, 0u);
