@@ -7,6 +7,7 @@
 #   make check-layers  fail when a layer includes what it must not (tools/check_layers.py)
 #   make check-san  every test under ASan+UBSan, the threaded ones under TSan (docs/sanitizers.md)
 #   make hil        hardware in the loop: controller and drive emulator on vcan (QEMU guest if needed)
+#   make two-hosts  master and slave in two network namespaces, netem on the link, in the HIL's guest
 #   make bench      the benchmarks; figures go to build/bench/*.json
 #   make fuzz       the libFuzzer targets, FUZZ_S seconds each (test/fuzz/fuzz.mk, docs/fuzzing.md)
 #   make soak       the split run for SOAK_S seconds (3600) with a stitching operator (tools/soak.mk, docs/soak.md)
@@ -105,6 +106,7 @@ GTEST_LIBS := -lgtest -lgtest_main
 -include test/faults/faults.mk
 -include test/san/san.mk
 -include tools/soak.mk
+-include tools/two_hosts.mk
 
 .PHONY: all build run test bench deps clean check-deps check-layers
 # Objects of test and bench binaries are not intermediates: keep them for incremental builds.
