@@ -19,6 +19,8 @@
 //    negative (seen: -0.2 us): the parts run first, on scratch copies, and leave the tick itself
 //    warm caches, so the parts' sum is an upper bound and "other" a residual, not a measurement.
 //
+// tick.1500hz.telemanipulation.*: the same replay of a teleoperation recorded with the controller
+// and loop at the dVRK's 1.5 kHz (dt 1/1500 s), against the goals and the 667 us period.
 // Figures (DIR/tick.json): tick.<paradigm>.median / .p99 and tick.all.median / .p99 in ns against
 // the goal (10 us median, 25 us p99) (wall clock); tick.all.cpu_mean, the thread CPU time per tick
 // (unaffected by preemption on a loaded machine) as a mean over the timed passes and as median and
@@ -142,6 +144,73 @@ bool record(ParadigmKind kind, Recording* rec, std::string* error) {
   rec->live_state = rig.assist.fsm.state;
   if (rig.loop.faults() != 0 || rig.assist.status.faults != 0) {
     *error = "the recorded run faulted";
+    return false;
+  }
+  return true;
+}
+
+// Teleoperation at the dVRK's servo rate: the rig at 1.5 kHz (controller dt and loop 1/1500 s),
+// the right hand holding MTMR, coag pressed and the handle moved 3 cm over 2 s, recorded for
+// kFrames1500 ticks (3 s) from the coag press.
+constexpr int kFrames1500 = 4500;
+struct Loop1500 {
+  AssistController* assist = nullptr;
+  Recording* rec = nullptr;
+  size_t recorded = 0;
+};
+bool loop1500_tick(void* c, const hal_input_frame& in, hal_output_frame& out) {
+  return assist_tick(static_cast<Loop1500*>(c)->assist, in, out);
+}
+void loop1500_faults(void* c, const hal_fault_report& r) { assist_take_hal_faults(*static_cast<Loop1500*>(c)->assist, r); }
+void loop1500_record(void* c, const hal_input_frame& in, const hal_output_frame&, const LoopStatistics&, uint32_t) {
+  auto* l = static_cast<Loop1500*>(c);
+  if (l->rec && l->recorded < l->rec->frames.size()) l->rec->frames[l->recorded++] = in;
+}
+
+// The rig's simulated robot driven by a loop of this file's own at 1.5 kHz (the simulation
+// advances to each deadline, so its physics follows the period), the controller re-initialised
+// with dt 1/1500 s.
+bool record_teleop_1500(Recording* rec, std::string* error) {
+  rec->kind = ParadigmKind::kTelemanipulation;
+  rec->rig = std::make_unique<AssistRig>();
+  AssistRig& rig = *rec->rig;
+  if (!rig.open(AssistSettings{}, error)) return false;
+  if (!assist_init(rig.assist, &rig.arms, AssistSettings{}, 1.0 / 1500.0, error)) return false;
+  static Loop1500 context;
+  context = Loop1500{&rig.assist, nullptr, 0};
+  static ControlLoop loop;
+  LoopSettings ls;
+  ls.rate_hz = 1500.0;
+  LoopCallbacks cb;
+  cb.context = &context;
+  cb.controller = loop1500_tick;
+  cb.hal_faults = loop1500_faults;
+  cb.telemetry = loop1500_record;
+  if (!loop.start(hal_handle{&sim_hal_methods, rig.handle}, ls, cb)) {
+    *error = "the 1.5 kHz loop does not start";
+    return false;
+  }
+  const Pose handle0 = rig.sim->arm(0).tip_pose_world();
+  rig.op().set_gripper(sim::Hand::kRight, 0.8);
+  rig.op().set_gripper(sim::Hand::kLeft, 0.8);
+  rig.op().hold_handle_at(sim::Hand::kRight, handle0);
+  loop.run(225);  // 150 ms
+  rec->frames.resize(kFrames1500);
+  rec->snapshot = std::make_unique<AssistController>(rig.assist);
+  context.rec = rec;
+  rig.op().press(sim::Pedal::kCoag);
+  Pose moved = handle0;
+  moved.p += Vec3(0.02, -0.02, 0.01);
+  rig.op().move_hand_to(sim::Hand::kRight, moved, 2.0, rig.now() + 150 * test_support::kMs);
+  loop.run(kFrames1500);
+  context.rec = nullptr;
+  rec->live_state = rig.assist.fsm.state;
+  if (context.recorded != rec->frames.size() || loop.faults() != 0 || rig.assist.status.faults != 0) {
+    *error = "the recorded run faulted or fell short";
+    return false;
+  }
+  if (rig.assist.fsm.state != FsmState::kTeleopActive) {
+    *error = std::string("teleoperation not active at 1.5 kHz: ") + fsm_state_name(rig.assist.fsm.state);
     return false;
   }
   return true;
@@ -541,6 +610,34 @@ int main(int argc, char** argv) {
   figures.push_back({"tick.part.paradigm.p99", "ns", bench::percentile(parts_all.paradigm, 99.0), "", NAN, NAN});
   figures.push_back({"tick.part.other.median", "ns", bench::median(parts_all.other), "", NAN, NAN});
   figures.push_back({"tick.allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
+
+  {
+    // The tick at the dVRK's servo rate (1.5 kHz): replayed like the others, against the period.
+    Recording rec;
+    std::string error;
+    if (!record_teleop_1500(&rec, &error)) {
+      std::fprintf(stderr, "bench_tick: recording at 1.5 kHz: %s\n", error.c_str());
+      return 1;
+    }
+    std::vector<double> tick_ns;
+    tick_ns.reserve(static_cast<size_t>(kFrames1500) * kPasses);
+    for (int pass = -1; pass < kPasses; ++pass) {
+      *work = *rec.snapshot;
+      const test_support::AllocationScope scope;
+      for (const hal_input_frame& frame : rec.frames) {
+        const double t0 = bench::now_ns();
+        assist_tick(work.get(), frame, out);
+        const double t1 = bench::now_ns();
+        if (pass >= 0) tick_ns.push_back(t1 - t0);
+      }
+      allocations += scope.allocations();
+    }
+    const double period_ns = 1e9 / 1500.0;
+    const double m = bench::median(tick_ns), p = bench::percentile(tick_ns, 99.0);
+    figures.push_back({"tick.1500hz.telemanipulation.median", "ns", m, "goal", kGoalMedianNs, m / kGoalMedianNs});
+    figures.push_back({"tick.1500hz.telemanipulation.p99", "ns", p, "goal", kGoalP99Ns, p / kGoalP99Ns});
+    figures.push_back({"tick.1500hz.telemanipulation.p99_of_period", "ns", p, "period", period_ns, p / period_ns});
+  }
 
   {
     std::string error;
