@@ -195,6 +195,7 @@ $(SUTURE): $(BUILD)/obj/app/main.cpp.o $(LIBS_ALL)
 
 $(BUILD)/test/test_cli: $(SUTURE)
 $(BUILD)/test/test_identify_cli: $(SUTURE)
+$(BUILD)/test/test_dual_rate: $(SUTURE)
 $(BUILD)/test/%: $(BUILD)/obj/test/unit/%.cpp.o $(call obj_of,$(SUPPORT_SRC)) $(LIBS_ALL)
 	@mkdir -p $(dir $@)
 	@echo "LINK $@"

@@ -6,6 +6,7 @@
 
 #include "app/backends.h"
 #include "app/commands.h"
+#include "app/dual_rate.h"
 #include "app/lcm_process.h"
 #include "app/realtime.h"
 #include "core/assist/assist_config.h"
@@ -44,6 +45,42 @@ void run_telemetry(void* context, const hal_input_frame& in, const hal_output_fr
   c->telemetry->on_assist_tick(*c->assist, in, faults, c->assist->status.hal_faults);
 }
 
+// The dVRK's rates (/loop/teleop_rate_hz > 0): the assist in the teleoperation thread, its
+// telemetry there too; the loop's own telemetry (joints, loop/stats) stays on the servo side.
+bool teleop_tick(void* context, const hal_fault_report& faults, const hal_input_frame& in, hal_output_frame& out) {
+  auto* c = static_cast<RunContext*>(context);
+  assist_take_hal_faults(*c->assist, faults);
+  return assist_tick(c->assist, in, out);
+}
+
+void teleop_telemetry(void* context, const hal_input_frame& in, const hal_output_frame&, bool healthy) {
+  auto* c = static_cast<RunContext*>(context);
+  c->telemetry->on_assist_tick(*c->assist, in, healthy ? 0u : static_cast<uint32_t>(LoopFault::kController),
+                               c->assist->status.hal_faults);
+}
+
+void servo_telemetry(void* context, const hal_input_frame& in, const hal_output_frame& out, const LoopStatistics& stats,
+                     uint32_t faults) {
+  static_cast<RunContext*>(context)->joints->on_tick(in, out, stats, faults);
+}
+
+// One line naming the keys when the split cannot run; empty when it can (or is off).
+std::string dual_rate_problem(const Config& config, const std::string& path) {
+  if (config.loop.teleop_rate_hz <= 0.0) return "";
+  char line[400];
+  if (config.loop.teleop_rate_hz < 50.0 || config.loop.teleop_rate_hz > config.loop.rate_hz) {
+    std::snprintf(line, sizeof line, "%s: /loop/teleop_rate_hz: %g is out of range: expected 0 or [50, /loop/rate_hz = %g] Hz",
+                  path.c_str(), config.loop.teleop_rate_hz, config.loop.rate_hz);
+    return line;
+  }
+  if (config.hal.backend == HalBackend::kSim && !config.sim.realtime) {
+    std::snprintf(line, sizeof line, "%s: /loop/teleop_rate_hz: %g needs a HAL clock in real time: set /sim/realtime true "
+                  "(the simulated clock runs ahead of the teleoperation thread otherwise)", path.c_str(), config.loop.teleop_rate_hz);
+    return line;
+  }
+  return "";
+}
+
 }  // namespace
 
 int run_command(int argc, char** argv) {
@@ -57,10 +94,17 @@ int run_command(int argc, char** argv) {
   static AssistSettings settings;
   std::string error;
   if (!load_arm_set(config, &arms, &error) || !assist_settings_from(config, &settings, &error) ||
-      !assist_init(assist, &arms, settings, 1.0 / config.loop.rate_hz, &error)) {
+      !assist_init(assist, &arms, settings, 1.0 / (config.loop.teleop_rate_hz > 0.0 ? config.loop.teleop_rate_hz : config.loop.rate_hz),
+                   &error)) {
     std::fprintf(stderr, "suture run: %s\n", error.c_str());
     return 1;
   }
+  const std::string split_problem = dual_rate_problem(config, options.config_path);
+  if (!split_problem.empty()) {
+    std::fprintf(stderr, "suture run: %s\n", split_problem.c_str());
+    return 1;
+  }
+  const bool split = config.loop.teleop_rate_hz > 0.0;
   static msgs::Bus bus;
   if (!open_process_bus("run", config, &bus)) return 1;
   OpenedBackend backend;
@@ -90,8 +134,29 @@ int run_command(int argc, char** argv) {
   callbacks.controller = run_tick;
   callbacks.hal_faults = run_hal_faults;
   callbacks.telemetry = run_telemetry;
+  static DualRate dual;
+  if (split) {
+    DualRateSettings ds;
+    ds.teleop_rate_hz = config.loop.teleop_rate_hz;
+    ds.max_age_s = config.loop.teleop_max_age_s;
+    TeleopCallbacks teleop;
+    teleop.context = &context;
+    teleop.tick = teleop_tick;
+    teleop.telemetry = teleop_telemetry;
+    LoopCallbacks servo_side;
+    servo_side.context = &context;
+    servo_side.telemetry = servo_telemetry;
+    if (!dual.init(ds, teleop)) {
+      std::fprintf(stderr, "suture run: the teleoperation thread refused rate %.1f Hz\n", ds.teleop_rate_hz);
+      close_backend(backend);
+      return 1;
+    }
+    callbacks = dual.servo_callbacks(servo_side);
+  }
   enter_realtime(config.loop.realtime, stderr);
+  if (split) dual.start_thread();
   if (!loop.start(backend.handle, ls, script_player.wrap(callbacks))) {
+    if (split) dual.stop_thread();
     std::fprintf(stderr, "suture run: the loop refused rate %.1f Hz\n", ls.rate_hz);
     close_backend(backend);
     return 1;
@@ -99,7 +164,21 @@ int run_command(int argc, char** argv) {
   std::printf("suture run: %s on %s, %.0f Hz loop, telemetry every %u tick(s)%s\n", options.config_path.c_str(),
               bus.url().c_str(), ls.rate_hz, telemetry_decimation(config), config.lcm.deferred_telemetry ? " (deferred)" : "");
   std::fflush(stdout);
+  if (split) {
+    std::printf("suture run: servo loop %.0f Hz, teleoperation %.0f Hz in its own thread, command max age %.1f ms\n",
+                ls.rate_hz, config.loop.teleop_rate_hz, config.loop.teleop_max_age_s * 1e3);
+    std::fflush(stdout);
+  }
   loop.run(duration_ticks(options, config), install_stop_signals());
+  if (split) {
+    dual.stop_thread();
+    const DualRateCounters d = dual.counters();
+    std::printf("suture run: teleoperation %llu ticks, %llu deadlines missed, %llu servo ticks held (%llu holds), worst "
+                "command age %.3f ms\n",
+                static_cast<unsigned long long>(d.teleop_ticks), static_cast<unsigned long long>(d.teleop_missed_deadlines),
+                static_cast<unsigned long long>(d.stale_ticks), static_cast<unsigned long long>(d.holds),
+                d.worst_command_age_ns * 1e-6);
+  }
 
   joints.stop_worker();
   telemetry.stop_worker();

@@ -240,6 +240,8 @@ struct RealtimeConfig {
 struct LoopConfig {
   double rate_hz = 1000.0;
   int max_consecutive_overruns = 10;
+  double teleop_rate_hz = 0.0;        // 0: the loop runs the teleoperation (one rate); else its own thread
+  double teleop_max_age_s = 0.003;    // the servo loop holds the last command this long, then holds
   RealtimeConfig realtime;
 };
 

@@ -224,7 +224,7 @@ TEST(ConfigErrors, UnknownKeys) {
   EXPECT_TRUE(has_error(errors, "test.json: /hall: unknown key",
                         "expected one of: hal, lcm, loop, arms, world, sim"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/rate: unknown key",
-                        "expected one of: rate_hz, max_consecutive_overruns, realtime"));
+                        "expected one of: rate_hz, max_consecutive_overruns, teleop_rate_hz, teleop_max_age_s, realtime"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/realtime/prio: unknown key",
                         "enabled, priority, cpu, lock_memory"));
   EXPECT_TRUE(has_error(errors, "test.json: /a~1b~0c: unknown key", "expected one of"));
