@@ -20,7 +20,7 @@
 #include "app/slave_side.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/model/kinematics.h"
 #include "core/robot/arm_set.h"
@@ -92,7 +92,7 @@ class Rig {
     return true;
   }
 
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistController assist;
   ControlLoop loop;
@@ -129,7 +129,7 @@ inline void rig_hal_faults(void* context, const hal_fault_report& report) {
   assist_take_hal_faults(static_cast<Rig*>(context)->assist, report);
 }
 
-inline bool load_default(Config* config, const char* file, std::string* error) {
+inline bool load_default(RunConfig* config, const char* file, std::string* error) {
   ConfigErrors errors;
   if (!load_config(file, config, &errors)) {
     *error = std::string(file) + " does not load";
@@ -283,7 +283,7 @@ class CanRig : public Rig {
       backend_fd_[b] = sv[0];
       emulator_fd_[b] = sv[1];
     }
-    stop_ = false;
+    stop_.store(false, std::memory_order_relaxed);  // the thread starts after this
     thread_ = std::thread([this] { emulator_->run(emulator_fd_, &stop_, 0); });
     can::CanClock cc{&clock_, fake_now, fake_sleep_until};
     hal_error e{};
@@ -297,7 +297,7 @@ class CanRig : public Rig {
   void close_bus() {
     if (backend_) can::can_backend_destroy(backend_);
     backend_ = nullptr;
-    stop_ = true;
+    stop_.store(true, std::memory_order_release);
     if (thread_.joinable()) thread_.join();
     for (int b = 0; b < can::kMaxBuses; ++b) {
       if (backend_fd_[b] >= 0) ::close(backend_fd_[b]);
@@ -318,7 +318,7 @@ class CanRig : public Rig {
   int emulator_fd_[can::kMaxBuses] = {-1, -1, -1, -1};
   FakeClock clock_;
   int64_t clock_offset_ns_ = 0;
-  volatile bool stop_ = false;
+  std::atomic<bool> stop_{false};
   std::thread thread_;
   can::CanBackend* backend_ = nullptr;
 };
@@ -340,7 +340,7 @@ class LcmRig : public Rig {
   bool open(std::string* error) override {
     if (!load_default(&config, SUTURE_SOURCE_DIR "/config/default.json", error)) return false;
     if (!load_arm_set(config, &arms, error)) return false;
-    Config slave_config = config;
+    RunConfig slave_config = config;
     slave_config.arms[HAL_ARM_MTMR].present = slave_config.arms[HAL_ARM_MTML].present = false;
     sim::SimBackendConfig sc = sim::sim_backend_config_from(slave_config);
     sc.with_world = true;

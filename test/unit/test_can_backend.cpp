@@ -18,7 +18,7 @@
 #include "app/config_file.h"
 #include "core/assist/assist_config.h"
 #include "core/assist/assist_controller.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/robot/arm_set.h"
 #include "hal/socketcan/can_port.h"
@@ -45,15 +45,15 @@ void fake_sleep_until(void* c, int64_t deadline) {
   if (t.load() < deadline) t.store(deadline);
 }
 
-Config hil_config(bool world) {
-  Config c;
+RunConfig hil_config(bool world) {
+  RunConfig c;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_can.json", &c, &errors));
   c.sim.world = world;
   return c;
 }
 
-SimBackend* open_sim(const Config& config) {
+SimBackend* open_sim(const RunConfig& config) {
   sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
   sc.with_world = config.sim.world;
   hal_error e{};
@@ -64,7 +64,7 @@ SimBackend* open_sim(const Config& config) {
 
 // The backend on one end of a socketpair per bus, the emulator (in its own thread) on the other.
 struct CanRig {
-  Config config;
+  RunConfig config;
   CanBackendConfig can;
   CanBackendConfig emulator_can;  // what the emulator plays (the same unless a test changes it)
   SimBackend* sim = nullptr;
@@ -72,7 +72,7 @@ struct CanRig {
   int backend_fd[kMaxBuses] = {-1, -1, -1, -1};
   int emulator_fd[kMaxBuses] = {-1, -1, -1, -1};
   FakeClock clock;
-  volatile bool stop = false;
+  std::atomic<bool> stop{false};
   std::thread thread;
   CanBackend* backend = nullptr;
   hal_error error{};
@@ -130,7 +130,7 @@ struct CanRig {
 
   ~CanRig() {
     if (backend) can_backend_destroy(backend);
-    stop = true;
+    stop.store(true, std::memory_order_release);
     if (thread.joinable()) thread.join();
     for (int b = 0; b < kMaxBuses; ++b) {
       if (backend_fd[b] >= 0) close(backend_fd[b]);
@@ -170,9 +170,9 @@ bool hold_tick(void* context, const hal_input_frame& in, hal_output_frame& out) 
 }
 
 // The emulator answers in its own thread; with a delay it may still be working on the last SYNC.
+// Its state (applied(), steps()) is read only after this: syncs() is the hand-off.
 void settle(CanRig& rig) {
   for (int i = 0; i < 2000 && rig.emulator.syncs() < can_backend_stats(rig.backend).syncs; ++i) usleep(1000);
-  usleep(2000);
 }
 
 bool every_arm_disabled(const hal_output_frame& applied) {
@@ -209,6 +209,7 @@ TEST(CanBackend, StartsUpEnablesTheDrivesAndMirrorsTheSimulatedState) {
   ASSERT_TRUE(loop.start(rig.handle(), settings, callbacks));
   loop.run(20);
   EXPECT_EQ(loop.faults(), 0u);
+  settle(rig);
   EXPECT_TRUE(every_arm_powered(rig.emulator.applied()));
   EXPECT_EQ(rig.emulator.steps(), 19u);  // the first SYNC samples only
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
@@ -296,6 +297,7 @@ TEST_P(CanFault, EndsInTheSafeStateWithinOnePeriod) {
     if (report.latched) detected_tick = k;
   }
   ASSERT_GE(detected_tick, 0) << "no fault reported for " << fc.fault;
+  settle(rig);
   EXPECT_TRUE(every_arm_powered(rig.emulator.applied())) << "the arms were powered until the fault was seen";
   hal_fault_report report{};
   socketcan_hal_methods.faults(as_hal_backend(rig.backend), &report);
@@ -434,7 +436,7 @@ void record_hal_faults(void* context, const hal_fault_report& report) {
   assist_take_hal_faults(*static_cast<Recorder*>(context)->assist, report);
 }
 
-void run_assist(const hal_handle& hal, const Config& config, int ticks, Trajectory* out) {
+void run_assist(const hal_handle& hal, const RunConfig& config, int ticks, Trajectory* out) {
   // Fresh each run: assist_init does not undo everything a run leaves (the start-up alignment).
   std::unique_ptr<ArmSet> arms_owner(new ArmSet());
   std::unique_ptr<AssistController> assist_owner(new AssistController());
@@ -467,7 +469,7 @@ TEST(CanBackend, TelemanipulationOverTheBusFollowsTheSimulatedHal) {
   const int ticks = static_cast<int>(sim::hil_scenario_duration_ns(scenario) / 5000000);
   Trajectory reference, over_can;
   {
-    const Config config = hil_config(true);
+    const RunConfig config = hil_config(true);
     std::unique_ptr<SimBackend> sim(open_sim(config));
     ASSERT_TRUE(sim);
     std::string error;
@@ -524,7 +526,7 @@ bool velocity_tick(void* context, const hal_input_frame&, hal_output_frame& out)
 
 TEST(CanBackend, VelocityModeSlavesOnTheSyncClockMoveAsOnTheSimulatedHal) {
   // Reference: the same controller on the simulated HAL.
-  const Config config = hil_config(false);
+  const RunConfig config = hil_config(false);
   std::unique_ptr<SimBackend> sim(open_sim(config));
   ASSERT_TRUE(sim);
   VelocityController vc;
@@ -592,7 +594,7 @@ TEST(CanBackend, AnswersLateButInsideTheSynchronousWindowAreWaitedFor) {
 }
 
 TEST(CanEmulator, FaultTextsAreCheckedAndNamed) {
-  const Config config = hil_config(false);
+  const RunConfig config = hil_config(false);
   CanBackendConfig can;
   std::string error;
   ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "app/config_file.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "hal/socketcan/can_port.h"
 #include "hal/socketcan/canfd_frames.h"
@@ -44,8 +44,8 @@ void expect_fd_bytes(const canfd_frame& f, uint32_t id, int length, std::initial
   for (; i < length; ++i) EXPECT_EQ(f.data[i], 0) << "padding byte " << i;
 }
 
-Config fd_config() {
-  Config c;
+RunConfig fd_config() {
+  RunConfig c;
   ConfigErrors errors;
   EXPECT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/hil_canfd.json", &c, &errors));
   return c;
@@ -284,7 +284,7 @@ TEST(CanFdBusLoad, TheStuffBoundHoldsForSimulatedFrames) {
 // ---- the bus-load check ----
 
 TEST(CanFdBusLoad, OneMasterSlavePairPerBusFitsAtOneKilohertz) {
-  const Config config = fd_config();
+  const RunConfig config = fd_config();
   CanBackendConfig can;
   std::string error;
   ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
@@ -309,7 +309,7 @@ TEST(CanFdBusLoad, OneMasterSlavePairPerBusFitsAtOneKilohertz) {
 }
 
 TEST(CanFdBusLoad, OverTheLimitIsRefusedNamingBusKeysAndFigures) {
-  Config config = fd_config();
+  RunConfig config = fd_config();
   config.loop.rate_hz = 1500;
   CanBackendConfig can;
   std::string error;
@@ -338,7 +338,7 @@ TEST(CanFdConfig, BadFdSettingsAreNamedWithTheirFigures) {
   const size_t at = text.find("\"data_bitrate_bps\": 5000000");
   ASSERT_NE(at, std::string::npos);
   text.replace(at, std::strlen("\"data_bitrate_bps\": 5000000"), "\"data_bitrate_bps\": 500000");
-  Config config;
+  RunConfig config;
   ConfigErrors parse_errors;
   ASSERT_TRUE(parse_config_text(text.c_str(), "run.json", SUTURE_SOURCE_DIR "/config", &config, &parse_errors));
   CanBackendConfig can;
@@ -382,14 +382,14 @@ void fake_sleep_until(void* c, int64_t deadline) {
 
 // The backend on one end of a socketpair per bus, the emulator (its own thread) on the other.
 struct FdRig {
-  Config config = fd_config();
+  RunConfig config = fd_config();
   CanBackendConfig can;
   sim::SimBackend* sim = nullptr;
   sim::DriveEmulator emulator;
   int backend_fd[kMaxBuses] = {-1, -1, -1, -1};
   int emulator_fd[kMaxBuses] = {-1, -1, -1, -1};
   FakeClock clock;
-  volatile bool stop = false;
+  std::atomic<bool> stop{false};
   std::thread thread;
   CanBackend* backend = nullptr;
   hal_error error{};
@@ -434,7 +434,7 @@ struct FdRig {
   hal_handle handle() const { return hal_handle{&socketcan_hal_methods, as_hal_backend(backend)}; }
   ~FdRig() {
     if (backend) can_backend_destroy(backend);
-    stop = true;
+    stop.store(true, std::memory_order_release);
     if (thread.joinable()) thread.join();
     for (int b = 0; b < kMaxBuses; ++b) {
       if (backend_fd[b] >= 0) close(backend_fd[b]);
@@ -477,6 +477,12 @@ void start_loop(FdRig& rig, Hold* hold, ControlLoop* loop) {
   ASSERT_TRUE(loop->start(rig.handle(), settings, callbacks));
 }
 
+// The emulator answers in its own thread: its state (sample(), applied()) is read only once it
+// has answered every SYNC the backend sent (syncs() is the hand-off).
+void settle(FdRig& rig) {
+  for (int i = 0; i < 2000 && rig.emulator.syncs() < can_backend_stats(rig.backend).syncs; ++i) usleep(1000);
+}
+
 }  // namespace
 
 TEST(CanFdBackend, RunsAtOneKilohertzWithOnePackedFramePerArmAndDirection) {
@@ -503,6 +509,7 @@ TEST(CanFdBackend, RunsAtOneKilohertzWithOnePackedFramePerArmAndDirection) {
   EXPECT_GE(after.frames_received - before.frames_received, 50u * (4u + 3u));
   EXPECT_LT(after.frames_received - before.frames_received, 50u * (4u + 3u) + 2u * 33u);
   EXPECT_EQ(after.stale_axes, 0u);
+  settle(rig);
   // What the controller read is the emulator's sample to the bus's resolution, every drive enabled
   // (the packed status byte), and the masters' drives apply the torques the controller sent.
   const hal_input_frame& got = loop.last_input();
@@ -554,8 +561,7 @@ TEST_P(CanFdFault, IsNamedAndEndsInTheSafeState) {
   EXPECT_TRUE(report.latched & fc.bit) << std::hex << report.latched;
   EXPECT_NE(std::string(report.last_message).find(fc.message), std::string::npos) << report.last_message;
   loop.step();
-  for (int i = 0; i < 2000 && rig.emulator.syncs() < can_backend_stats(rig.backend).syncs; ++i) usleep(1000);
-  usleep(2000);
+  settle(rig);
   for (int a = 0; a < HAL_ARM_COUNT; ++a) EXPECT_EQ(rig.emulator.applied().arm[a].mode, HAL_MODE_DISABLED) << fc.fault;
 }
 
