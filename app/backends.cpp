@@ -14,7 +14,7 @@ namespace {
 // keeps). Static: a backend configuration is large (the FPGA calibration of four arms).
 bool make_sim_config(const RunConfig& config, const void** out, std::string* error) {
   static sim::SimBackendConfig sim_config;
-  sim_config = sim::sim_backend_config_from(config);
+  sim_config = sim::sim_backend_config_from(config, config.sim);
   sim_config.with_world = config.sim.world;
   *out = &sim_config;
   return true;

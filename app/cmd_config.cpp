@@ -48,7 +48,7 @@ int check(int argc, char** argv) {
   }
   std::printf("%s: ok: backend %s, loop %.0f Hz", path.c_str(), hal_backend_name(config.hal.backend),
               config.loop.rate_hz);
-  const RealtimeConfig& rt = config.loop.realtime;
+  const RealtimeConfig& rt = config.realtime;
   if (rt.enabled) {
     std::printf(", real time: SCHED_FIFO %d, CPU %s, memory %s\n", rt.priority,
                 rt.cpu >= 0 ? std::to_string(rt.cpu).c_str() : "any", rt.lock_memory ? "locked" : "not locked");
@@ -77,7 +77,7 @@ int realtime(int argc, char** argv) {
     errors.print(stderr);
     return 1;
   }
-  const RealtimeConfig& rt = config.loop.realtime;
+  const RealtimeConfig& rt = config.realtime;
   std::printf("enabled=%d\npriority=%d\ncpu=%d\nlock_memory=%d\n", rt.enabled ? 1 : 0, rt.priority, rt.cpu,
               rt.lock_memory ? 1 : 0);
   return 0;

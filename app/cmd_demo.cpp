@@ -128,7 +128,7 @@ int demo_command(int argc, char** argv) {
   callbacks.context = &assist;
   callbacks.controller = assist_tick;
   callbacks.hal_faults = assist_hal_faults;
-  enter_realtime(config.loop.realtime, stderr);
+  enter_realtime(config.realtime, stderr);
   if (!loop.start(backend.handle, loop_settings, callbacks)) {
     std::fprintf(stderr, "suture demo: the loop refused rate %.1f Hz\n", loop_settings.rate_hz);
     close_backend(backend);

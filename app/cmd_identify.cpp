@@ -93,7 +93,7 @@ int excite(const Options& o) {
   std::vector<uint8_t> buffer;
   std::string error;
   const bool ok = sim::run_friction_excitation(
-      sim::sim_backend_config_from(config), settings,
+      sim::sim_backend_config_from(config, config.sim), settings,
       [&](const hal_input_frame& in, const sim::SimBackend&) {
         for (int a = 0; a < HAL_ARM_COUNT; ++a) {
           if (!in.arm[a].present) continue;

@@ -91,7 +91,7 @@ int master_command(int argc, char** argv) {
 
   static ControlLoop loop;
   const LoopSettings ls = loop_settings_from(config);
-  enter_realtime(config.loop.realtime, stderr);
+  enter_realtime(config.realtime, stderr);
   if (!loop.start(backend.handle, ls, script_player.wrap(master_side_callbacks(side)))) {
     std::fprintf(stderr, "suture master: the loop refused rate %.1f Hz\n", ls.rate_hz);
     close_backend(backend);

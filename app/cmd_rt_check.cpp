@@ -248,8 +248,8 @@ int rt_check_command(int argc, char** argv) {
       return 1;
     }
     if (!period_given) o.period_us = std::lround(1e6 / config.loop.rate_hz);
-    if (!priority_given) o.priority = config.loop.realtime.priority;
-    if (!cpu_given) o.cpu = config.loop.realtime.cpu;
+    if (!priority_given) o.priority = config.realtime.priority;
+    if (!cpu_given) o.cpu = config.realtime.cpu;
   }
   const uint64_t ticks_per_slice = static_cast<uint64_t>(std::llround(1e6 / static_cast<double>(o.period_us)));
 

@@ -91,7 +91,7 @@ int run_command(int argc, char** argv) {
   callbacks.controller = run_tick;
   callbacks.hal_faults = run_hal_faults;
   callbacks.telemetry = run_telemetry;
-  enter_realtime(config.loop.realtime, stderr);
+  enter_realtime(config.realtime, stderr);
   if (!loop.start(backend.handle, ls, script_player.wrap(callbacks))) {
     std::fprintf(stderr, "suture run: the loop refused rate %.1f Hz\n", ls.rate_hz);
     close_backend(backend);

@@ -373,7 +373,7 @@ int study_command(int argc, char** argv) {
     }
   }
   setup.config.sim.realtime = options.realtime;
-  setup.world = sim::sim_backend_config_from(setup.config).world_params;
+  setup.world = sim::sim_backend_config_from(setup.config, setup.config.sim).world_params;
   setup.success_tolerance_m = setup.config.study.success_tolerance_m;
   setup.phase_timeout_s = setup.config.study.phase_timeout_s;
   std::string live_url;

@@ -181,7 +181,7 @@ int world_command(int argc, char** argv) {
     std::fprintf(stderr, "suture world probe: %s\n", error.c_str());
     return 1;
   }
-  sim::WorldParams params = sim::sim_backend_config_from(config).world_params;
+  sim::WorldParams params = sim::sim_backend_config_from(config, config.sim).world_params;
   params.grasp.initial_holder = -1;
   sim::World world;
   if (!world.init(params, static_cast<unsigned>(config.sim.seed), &error)) {

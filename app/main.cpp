@@ -7,6 +7,7 @@
 #include "app/commands.h"
 #include "app/config_file.h"
 #include "app/install_paths.h"
+#include "app/run_config.h"
 #include "sim_hal/fpga_emulator/emulator_command.h"
 #include "sim_hal/can_emulator/emulator_command.h"
 
@@ -21,11 +22,14 @@
 
 namespace {
 
-// The emulators (sim_hal/) read the core's part of the run's file (and validate all of it).
-bool load_emulator_config(const char* path, suture::Config* out, suture::ConfigErrors* errors) {
+// The emulators (sim_hal/) read their part of the run's file (validating all of it).
+bool load_emulator_config(const char* path, suture::EmulatorConfig* out, suture::ConfigErrors* errors) {
   static suture::RunConfig run;
   if (!suture::load_config(path, &run, errors)) return false;
-  if (out) *out = run;
+  if (out) {
+    static_cast<suture::Config&>(*out) = run;
+    out->sim = run.sim;
+  }
   return true;
 }
 

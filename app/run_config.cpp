@@ -8,7 +8,9 @@ namespace suture {
 std::vector<ConfigSection> run_config_sections(RunConfig* run) {
   return {
       bind_config_section<Config>("", core_config_rows(), run),
+      bind_config_section("/loop/realtime", realtime_config_rows(), run ? &run->realtime : nullptr),
       bind_config_section("/lcm", lcm_config_rows(), run ? &run->lcm : nullptr),
+      bind_config_section("/sim", sim_config_rows(), run ? &run->sim : nullptr),
   };
 }
 

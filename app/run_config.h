@@ -12,12 +12,16 @@
 #include <vector>
 
 #include "core/config/config.h"
+#include "app/realtime_config.h"
 #include "msgs/lcm_config.h"
+#include "sim_hal/sim_config.h"
 
 namespace suture {
 
 struct RunConfig : Config {
-  LcmConfig lcm;  // /lcm (msgs/lcm_config.h)
+  RealtimeConfig realtime;  // /loop/realtime (app/realtime_config.h)
+  LcmConfig lcm;            // /lcm (msgs/lcm_config.h)
+  SimConfig sim;            // /sim (sim_hal/sim_config.h)
 };
 
 // The run's sections in the order of the documentation, bound to *run (null: to no struct, for

@@ -76,7 +76,7 @@ SimBackendConfig default_sim_backend_config() {
   return config;
 }
 
-SimBackendConfig sim_backend_config_from(const Config& config) {
+SimBackendConfig sim_backend_config_from(const Config& config, const SimConfig& sim) {
   SimBackendConfig out = default_sim_backend_config();
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
     const ArmConfig& from = config.arms[a];
@@ -89,19 +89,19 @@ SimBackendConfig sim_backend_config_from(const Config& config) {
       to.base_rpy_rad[k] = from.base_rpy_rad[k];
     }
     for (int i = 0; i < 8; ++i) {
-      to.params.coulomb_deviation[i] = config.sim.friction_coulomb_deviation[a][i];
-      to.params.viscous_deviation[i] = config.sim.friction_viscous_deviation[a][i];
+      to.params.coulomb_deviation[i] = sim.friction_coulomb_deviation[a][i];
+      to.params.viscous_deviation[i] = sim.friction_viscous_deviation[a][i];
     }
   }
   for (int k = 0; k < 3; ++k) out.gravity_mps2[k] = config.world.gravity_mps2[k];
-  out.seed = static_cast<uint32_t>(config.sim.seed);
-  out.substeps = config.sim.substeps;
-  out.realtime = config.sim.realtime;
+  out.seed = static_cast<uint32_t>(sim.seed);
+  out.substeps = sim.substeps;
+  out.realtime = sim.realtime;
   out.control_rate_hz = config.loop.rate_hz;
-  out.world_params.tissue.marks_separation_m = config.sim.marks_separation_m;
-  out.world_params.grasp.slips = config.sim.grasp_slip;
-  out.world_params.grasp.friction.grip_force_n = config.sim.grasp_grip_force_n;
-  out.world_params.grasp.friction.friction_coefficient = config.sim.grasp_friction_coefficient;
+  out.world_params.tissue.marks_separation_m = sim.marks_separation_m;
+  out.world_params.grasp.slips = sim.grasp_slip;
+  out.world_params.grasp.friction.grip_force_n = sim.grasp_grip_force_n;
+  out.world_params.grasp.friction.friction_coefficient = sim.grasp_friction_coefficient;
   return out;
 }
 

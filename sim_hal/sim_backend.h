@@ -26,6 +26,7 @@
 
 #include <cstdint>
 
+#include "sim_hal/sim_config.h"
 #include "core/config/config.h"
 #include "hal/hal.h"
 #include "sim_hal/arm_sim.h"
@@ -62,7 +63,7 @@ struct SimBackendConfig {
 // Every arm absent, with its kind's default parameters and tip frame name.
 SimBackendConfig default_sim_backend_config();
 // The arms, base poses, gravity, seed, sub-steps, pacing and rate of a configuration.
-SimBackendConfig sim_backend_config_from(const Config& config);
+SimBackendConfig sim_backend_config_from(const Config& config, const SimConfig& sim);
 
 class SimBackend {
  public:

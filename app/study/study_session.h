@@ -69,7 +69,7 @@ struct Session {
     log = study_log;
     log_decimation = std::max(1, setup.log_decimation);
     if (!load_arm_set(config, &arms, error)) return false;
-    sim::SimBackendConfig sim_config = sim::sim_backend_config_from(config);
+    sim::SimBackendConfig sim_config = sim::sim_backend_config_from(config, config.sim);
     sim_config.with_world = true;
     sim_config.world_params = world;
     hal_error hal_err{};

@@ -209,17 +209,9 @@ struct SafetyConfig {
   CollisionConfig collision;                 // the collision monitor (core/safety/collision_monitor.h)
 };
 
-struct RealtimeConfig {
-  bool enabled = false;       // SCHED_FIFO etc. only when true
-  int priority = 80;          // SCHED_FIFO priority, 1..99
-  int cpu = -1;               // CPU to pin the loop thread to; -1 = no affinity
-  bool lock_memory = true;    // mlockall() before the loop starts
-};
-
 struct LoopConfig {
   double rate_hz = 1000.0;
   int max_consecutive_overruns = 10;
-  RealtimeConfig realtime;
 };
 
 struct ArmConfig {
@@ -232,22 +224,6 @@ struct ArmConfig {
 
 struct WorldConfig {
   double gravity_mps2[3] = {0.0, 0.0, -9.81};
-};
-
-struct SimConfig {
-  int seed = 1;
-  int substeps = 1;           // integration steps per control period
-  bool realtime = false;      // pace the simulated clock to the wall clock
-  bool world = true;          // simulate the tissue phantom, the needle and the trocar sensor
-  double marks_separation_m = 0.012;  // the phantom's two marks, this far apart
-  // The needle in the holder's jaw (sim_hal/grasp_slip.h): rigid unless grasp_slip.
-  bool grasp_slip = false;
-  double grasp_grip_force_n = 10.0;
-  double grasp_friction_coefficient = 0.3;
-  // The simulated arms' true joint friction: the URDF's nominal moved by these fractions per
-  // joint (sim_hal/arm_sim.h). The controller never reads them.
-  double friction_coulomb_deviation[kArmCount][8] = {};
-  double friction_viscous_deviation[kArmCount][8] = {};
 };
 
 // The control paradigms of Sec. III-B, in the order of core/assist/paradigm.h's ParadigmKind.
@@ -305,7 +281,6 @@ struct Config {
   ArmConfig arms[kArmCount] = {              // indexed by ArmId
       {true, {}, "handle"}, {true, {}, "handle"}, {true, {}, "tool_tip"}, {true, {}, "tool_tip"}};
   WorldConfig world;
-  SimConfig sim;
   AssistConfig assist;
   SafetyConfig safety;
   StudyConfig study;
@@ -317,9 +292,5 @@ struct Config {
 // ---------------------------------------------------------------------------------------------
 // The core's rows (config_keys.cpp), their paths from the root of the file.
 ConfigRows<Config> core_config_rows();
-
-// Reads a configuration file into *out (app/config_file.h's load_config): what a command outside
-// app/ (the emulators in sim_hal/) is handed, since only app/ does file I/O for the configuration.
-using ConfigFileLoader = bool (*)(const char* path, Config* out, ConfigErrors* errors);
 
 }  // namespace suture

@@ -37,14 +37,6 @@ const char* const kFpgaClockNames[] = {"host", "board", nullptr};
                 "Base orientation in the world, URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll).")
 
 
-// One arm's simulated friction deviation (issue 13: the simulated robot differs from its URDF).
-#define SIM_FRICTION_ROWS(I, NAME)                                                                        \
-  array_key("/sim/friction/" NAME "/coulomb_deviation", BIND(double[8], sim.friction_coulomb_deviation[I]), \
-            "[0, 0, 0, 0, 0, 0, 0, 0]", -0.9, 10, "",                                                    \
-            "Simulated arm's true Coulomb friction per joint = URDF friction x (1 + this)."),           \
-      array_key("/sim/friction/" NAME "/viscous_deviation", BIND(double[8], sim.friction_viscous_deviation[I]), \
-                "[0, 0, 0, 0, 0, 0, 0, 0]", -0.9, 10, "",                                                \
-                "Simulated arm's true viscous friction per joint = URDF damping x (1 + this).")
 
 // One arm's FPGA rows: its boards, conversions, coupling and the backend's joint servo.
 #define FPGA_ARM_ROWS(I, NAME, BOARDS, ENCODER, POT, POT_OFFSET, KT, COUPLING_AXIS, COUPLING, KP, KD)           \
@@ -170,14 +162,6 @@ const ConfigKey kKeys[] = {
                "Control loop rate."),
     int_key("/loop/max_consecutive_overruns", BIND(int, loop.max_consecutive_overruns), "10", 1,
             1000, "ticks", "Consecutive missed deadlines that latch a fault."),
-    bool_key("/loop/realtime/enabled", BIND(bool, loop.realtime.enabled), "false",
-             "Run the loop thread with SCHED_FIFO (needs the privilege)."),
-    int_key("/loop/realtime/priority", BIND(int, loop.realtime.priority), "80", 1, 99, "",
-            "SCHED_FIFO priority of the loop thread when realtime is enabled."),
-    int_key("/loop/realtime/cpu", BIND(int, loop.realtime.cpu), "-1", -1, 255, "",
-            "CPU the loop thread is pinned to; -1 = no affinity."),
-    bool_key("/loop/realtime/lock_memory", BIND(bool, loop.realtime.lock_memory), "true",
-             "Lock all memory (mlockall) before the loop starts, when realtime is enabled."),
 
     ARM_ROWS(0, "MTMR", "handle"),
     ARM_ROWS(1, "MTML", "handle"),
@@ -187,27 +171,6 @@ const ConfigKey kKeys[] = {
     array_key("/world/gravity_mps2", BIND(double[3], world.gravity_mps2), "[0, 0, -9.81]", -100,
               100, "m/s^2", "Gravity in the world frame."),
 
-    int_key("/sim/seed", BIND(int, sim.seed), "1", 0, kIntMax, "",
-            "Seed of every random source of the simulation (noise, scripted operator)."),
-    int_key("/sim/substeps", BIND(int, sim.substeps), "1", 1, 100, "",
-            "Integration steps of the simulated dynamics per control period."),
-    bool_key("/sim/realtime", BIND(bool, sim.realtime), "false",
-             "Pace the simulated clock to the wall clock; false runs as fast as possible."),
-    bool_key("/sim/world", BIND(bool, sim.world), "true",
-             "Simulate the tissue phantom, the needle in PSM1's jaw and the trocar force sensors."),
-    number_key("/sim/phantom/marks_separation_m", BIND(double, sim.marks_separation_m), "0.012", 0.001, 0.0175, "m",
-               "Distance between the phantom's two marked points (the stitch the study's subjects select)."),
-    bool_key("/sim/grasp/slip", BIND(bool, sim.grasp_slip), "false",
-             "The needle slips in the holder's jaw when the tissue's load at the grasp exceeds the jaw's friction "
-             "(docs/sim_world.md, \"Grasp\"); false keeps the grasp rigid."),
-    number_key("/sim/grasp/grip_force_n", BIND(double, sim.grasp_grip_force_n), "10", 0, 200, "N",
-               "Normal force of each closed jaw face on the needle's wire."),
-    number_key("/sim/grasp/friction_coefficient", BIND(double, sim.grasp_friction_coefficient), "0.3", 0, 2, "",
-               "Coulomb friction coefficient of the jaw faces on the wire."),
-    SIM_FRICTION_ROWS(0, "MTMR"),
-    SIM_FRICTION_ROWS(1, "MTML"),
-    SIM_FRICTION_ROWS(2, "PSM1"),
-    SIM_FRICTION_ROWS(3, "PSM2"),
     number_key("/assist/friction/width_revolute_rad_per_s", BIND(double, assist.friction_width_revolute_rad_per_s),
                "0.01", 1e-5, 1, "rad/s", "Controller's nominal Coulomb velocity width of revolute joints (no file)."),
     number_key("/assist/friction/width_prismatic_m_per_s", BIND(double, assist.friction_width_prismatic_m_per_s),
@@ -328,7 +291,6 @@ constexpr int kKeyCount = static_cast<int>(sizeof(kKeys) / sizeof(kKeys[0]));
 
 #undef ARM_ROWS
 #undef FPGA_ARM_ROWS
-#undef SIM_FRICTION_ROWS
 #undef CAN_ARM_ROWS
 #undef kCanMtmCounts
 #undef kCanPsmCounts

@@ -50,7 +50,7 @@ void on_signal(int) { g_stop = true; }
 
 }  // namespace
 
-int can_emulator_command(int argc, char** argv, ConfigFileLoader load) {
+int can_emulator_command(int argc, char** argv, EmulatorConfigLoader load) {
   const char* config_path = nullptr;
   const char* scenario_name = nullptr;
   const char* log_path = nullptr;
@@ -77,7 +77,7 @@ int can_emulator_command(int argc, char** argv, ConfigFileLoader load) {
     std::fprintf(stderr, "suture can-emulator: --config is required\n%s", kUsage);
     return 2;
   }
-  static Config config;
+  static EmulatorConfig config;
   ConfigErrors errors;
   if (!load(config_path, &config, &errors)) {
     errors.print(stderr);
@@ -89,7 +89,7 @@ int can_emulator_command(int argc, char** argv, ConfigFileLoader load) {
     std::fprintf(stderr, "suture can-emulator: %s\n", error.c_str());
     return 1;
   }
-  SimBackendConfig sim_config = sim_backend_config_from(config);
+  SimBackendConfig sim_config = sim_backend_config_from(config, config.sim);
   sim_config.with_world = config.sim.world;
   sim_config.realtime = false;  // SYNC is the clock
   hal_error hal_err{};

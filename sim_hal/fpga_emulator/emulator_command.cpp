@@ -8,7 +8,7 @@
 #include <memory>
 #include <string>
 
-#include "core/config/config.h"
+#include "sim_hal/emulator_config.h"
 #include "hal/monotonic_clock.h"
 #include "sim_hal/fpga_emulator/fpga_emulator.h"
 
@@ -28,7 +28,7 @@ void on_signal(int) { g_stop = 1; }
 
 }  // namespace
 
-int fpga_emulator_command(int argc, char** argv, ConfigFileLoader load) {
+int fpga_emulator_command(int argc, char** argv, EmulatorConfigLoader load) {
   const char* config_path = "config/fpga.json";
   bool lockstep = false;
   double seconds = 0.0;
@@ -52,13 +52,13 @@ int fpga_emulator_command(int argc, char** argv, ConfigFileLoader load) {
       return 2;
     }
   }
-  static Config config;
+  static EmulatorConfig config;
   ConfigErrors errors;
   if (!load(config_path, &config, &errors)) {
     errors.print(stderr);
     return 1;
   }
-  FpgaEmulatorSetup setup = fpga_emulator_setup_from(config);
+  FpgaEmulatorSetup setup = fpga_emulator_setup_from(config, config.sim);
   if (lockstep) setup.lockstep = true;
   setup.unlink_on_close = true;
   std::string error;

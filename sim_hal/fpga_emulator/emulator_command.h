@@ -2,12 +2,12 @@
 // a controller with /hal/backend "fpga" maps.
 #pragma once
 
-#include "core/config/config.h"
+#include "sim_hal/emulator_config.h"
 
 namespace suture::sim {
 
 // `load` reads the --config file (the program's loader, app/config_file.h: sim_hal does no
 // configuration file I/O of its own).
-int fpga_emulator_command(int argc, char** argv, ConfigFileLoader load);
+int fpga_emulator_command(int argc, char** argv, EmulatorConfigLoader load);
 
 }  // namespace suture::sim

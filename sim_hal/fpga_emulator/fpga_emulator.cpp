@@ -44,11 +44,11 @@ bool fpga_fault_from_name(const char* name, FpgaFaultKind* kind) {
   return false;
 }
 
-FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config) {
+FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config, const SimConfig& sim) {
   FpgaEmulatorSetup setup;
   setup.boards = fpga_backend_config_from(config);
-  setup.sim = sim_backend_config_from(config);
-  setup.sim.with_world = config.sim.world;
+  setup.sim = sim_backend_config_from(config, sim);
+  setup.sim.with_world = sim.world;
   setup.lockstep = config.hal.fpga.emulator.lockstep;
   setup.update_hz = config.hal.fpga.emulator.update_hz;
   return setup;

@@ -42,6 +42,7 @@
 #include <string>
 #include <thread>
 
+#include "sim_hal/sim_config.h"
 #include "core/config/config.h"
 #include "hal/fpga/fpga_backend.h"
 #include "hal/fpga/fpga_window.h"
@@ -81,7 +82,7 @@ struct FpgaEmulatorSetup {
   bool unlink_on_close = false;    // remove the window file when the emulator goes
 };
 // From a configuration: /hal/fpga, the arms, /sim and /world (with the world if /sim/world).
-FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config);
+FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config, const SimConfig& sim);
 
 class FpgaEmulator {
  public:

@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   can.sync_read_timeout_ms = 1000;
   const double period_ns = 1e9 / can.rate_hz;
 
-  sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
+  sim::SimBackendConfig sc = sim::sim_backend_config_from(config, config.sim);
   hal_error hal_err{};
   sim::SimBackend* const sim_backend = sim::SimBackend::create(sc, &hal_err);
   if (!sim_backend) {

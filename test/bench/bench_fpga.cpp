@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   config.hal.fpga.clock = FpgaClock::kBoard;
   config.sim.world = false;
 
-  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config);
+  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
   setup.lockstep = true;
   setup.unlink_on_close = true;
   std::string error;

@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   hal_error hal_err{};
   hal_backend* sim_handle = nullptr;
   static sim::SimBackendConfig sim_config;
-  sim_config = sim::sim_backend_config_from(config);
+  sim_config = sim::sim_backend_config_from(config, config.sim);
   if (sim_hal_methods.open(&sim_config, &sim_handle, &hal_err) != 0) {
     std::fprintf(stderr, "sim: %s\n", hal_err.message);
     return 1;

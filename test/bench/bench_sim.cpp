@@ -99,7 +99,7 @@ Result time_periods(const RunConfig& config, const ArmSet& arms, bool with_world
                     bool needle_inserted = false) {
   Result result;
   static sim::SimBackendConfig sim_config;
-  sim_config = sim::sim_backend_config_from(config);
+  sim_config = sim::sim_backend_config_from(config, config.sim);
   sim_config.with_world = with_world;
   sim_config.substeps = substeps;
   if (needle_inserted) sim_config.world_params.grasp.initial_holder = -1;

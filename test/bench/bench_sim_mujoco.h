@@ -66,7 +66,7 @@ struct ProjectPeer {
 
 bool build_project_peer(const RunConfig& config, ProjectPeer& peer) {
   static sim::SimBackendConfig sim_config;
-  sim_config = sim::sim_backend_config_from(config);
+  sim_config = sim::sim_backend_config_from(config, config.sim);
   sim_config.with_world = false;
   sim_config.substeps = 1;
   hal_backend* backend = nullptr;

@@ -146,7 +146,7 @@ class SimRig : public Rig {
   bool open(std::string* error) override {
     if (!load_default(&config, SUTURE_SOURCE_DIR "/config/default.json", error)) return false;
     if (!load_arm_set(config, &arms, error)) return false;
-    sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
+    sim::SimBackendConfig sc = sim::sim_backend_config_from(config, config.sim);
     sc.with_world = true;
     hal_error e{};
     if (sim_hal_methods.open(&sc, &handle_, &e) != 0) {
@@ -176,7 +176,7 @@ class FpgaRig : public Rig {
     config.hal.fpga.clock = FpgaClock::kBoard;
     config.hal.fpga.emulator.lockstep = true;
     if (!load_arm_set(config, &arms, error)) return false;
-    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config);
+    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
     setup.sim.with_world = true;
     setup.unlink_on_close = true;
     emulator.reset(sim::FpgaEmulator::create(setup, error));
@@ -230,7 +230,7 @@ class CanRig : public Rig {
     // The emulator is a thread of a shared, loaded machine: give its answers time (the SYNC clock
     // does not move while read() waits, so this changes no figure, only the wall time of a miss).
     can_.read_wait_ns = 250000000;
-    sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
+    sim::SimBackendConfig sc = sim::sim_backend_config_from(config, config.sim);
     sc.with_world = true;
     hal_error e{};
     sim_.reset(sim::SimBackend::create(sc, &e));
@@ -342,7 +342,7 @@ class LcmRig : public Rig {
     if (!load_arm_set(config, &arms, error)) return false;
     RunConfig slave_config = config;
     slave_config.arms[HAL_ARM_MTMR].present = slave_config.arms[HAL_ARM_MTML].present = false;
-    sim::SimBackendConfig sc = sim::sim_backend_config_from(slave_config);
+    sim::SimBackendConfig sc = sim::sim_backend_config_from(slave_config, slave_config.sim);
     sc.with_world = true;
     hal_error e{};
     if (sim_hal_methods.open(&sc, &handle_, &e) != 0) {

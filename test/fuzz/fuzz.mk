@@ -27,7 +27,7 @@ FUZZ_BINS := $(patsubst test/fuzz/%.cpp,$(FUZZ_DIR)/bin/%,$(FUZZ_SRC))
 # configuration file, the world probe's motion file). An undefined symbol at the link names a
 # file to add here.
 FUZZ_LIB_SRC := core/config/config_keys.cpp core/config/config_messages.cpp core/config/config_parser.cpp \
-  core/config/config_markdown.cpp app/run_config.cpp msgs/lcm_config.cpp \
+  core/config/config_markdown.cpp app/run_config.cpp app/realtime_config.cpp msgs/lcm_config.cpp sim_hal/sim_config.cpp \
   core/model/dynamics.cpp core/model/friction_file.cpp core/model/joint_friction.cpp core/model/kinematics.cpp \
   core/model/text_encoding.cpp core/model/urdf_loader.cpp core/model/urdf_validation.cpp core/robot/arm_set.cpp core/safety/received_bounds.cpp \
   hal/socketcan/canopen.cpp hal/fpga/fpga_arm_map.cpp hal/fpga/fpga_backend.cpp hal/fpga/fpga_window.cpp \

@@ -38,7 +38,7 @@ bool AssistRig::open(const AssistSettings& settings, std::string* error, const s
     return false;
   }
   if (!load_arm_set(config, &arms, error)) return false;
-  sim::SimBackendConfig sim_config = sim::sim_backend_config_from(config);
+  sim::SimBackendConfig sim_config = sim::sim_backend_config_from(config, config.sim);
   sim_config.with_world = true;
   if (world != nullptr) sim_config.world_params = *world;
   hal_error hal_err{};

@@ -54,7 +54,7 @@ RunConfig hil_config(bool world) {
 }
 
 SimBackend* open_sim(const RunConfig& config) {
-  sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
+  sim::SimBackendConfig sc = sim::sim_backend_config_from(config, config.sim);
   sc.with_world = config.sim.world;
   hal_error e{};
   SimBackend* s = SimBackend::create(sc, &e);

@@ -401,7 +401,7 @@ struct FdRig {
     can.read_wait_ns = 50000000;  // the emulator's thread on a shared machine
   }
   bool open(const std::vector<std::string>& faults = {}) {
-    sim::SimBackendConfig sc = sim::sim_backend_config_from(config);
+    sim::SimBackendConfig sc = sim::sim_backend_config_from(config, config.sim);
     sc.with_world = false;
     sim = sim::SimBackend::create(sc, &error);
     if (!sim) return false;

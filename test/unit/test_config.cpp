@@ -102,10 +102,10 @@ TEST(Config, DefaultsOfEveryOptionalKey) {
   EXPECT_EQ(c.hal.backend, HalBackend::kSim);
   EXPECT_EQ(c.loop.rate_hz, 1000.0);
   EXPECT_EQ(c.loop.max_consecutive_overruns, 10);
-  EXPECT_EQ(c.loop.realtime.priority, 80);
-  EXPECT_EQ(c.loop.realtime.cpu, -1);
-  EXPECT_FALSE(c.loop.realtime.enabled);
-  EXPECT_TRUE(c.loop.realtime.lock_memory);
+  EXPECT_EQ(c.realtime.priority, 80);
+  EXPECT_EQ(c.realtime.cpu, -1);
+  EXPECT_FALSE(c.realtime.enabled);
+  EXPECT_TRUE(c.realtime.lock_memory);
   for (int i = 0; i < kArmCount; ++i) {
     const ArmConfig& a = c.arms[i];
     EXPECT_TRUE(a.present);
@@ -179,10 +179,10 @@ TEST(Config, ValuesAreStored) {
   EXPECT_EQ(c.hal.backend, HalBackend::kSocketCan);
   EXPECT_EQ(c.loop.rate_hz, 2000.5);
   EXPECT_EQ(c.loop.max_consecutive_overruns, 3);
-  EXPECT_TRUE(c.loop.realtime.enabled);
-  EXPECT_EQ(c.loop.realtime.priority, 90);
-  EXPECT_EQ(c.loop.realtime.cpu, 3);
-  EXPECT_FALSE(c.loop.realtime.lock_memory);
+  EXPECT_TRUE(c.realtime.enabled);
+  EXPECT_EQ(c.realtime.priority, 90);
+  EXPECT_EQ(c.realtime.cpu, 3);
+  EXPECT_FALSE(c.realtime.lock_memory);
   EXPECT_EQ(c.world.gravity_mps2[1], -0.2);
   EXPECT_EQ(c.sim.seed, 42);
   EXPECT_EQ(c.sim.substeps, 8);
@@ -222,7 +222,7 @@ TEST(ConfigErrors, UnknownKeys) {
   EXPECT_EQ(c.loop.rate_hz, 123.0);
   EXPECT_EQ(errors.size(), 4u) << all(errors);
   EXPECT_TRUE(has_error(errors, "test.json: /hall: unknown key",
-                        "expected one of: hal, loop, arms, world, sim, assist, safety, study, lcm)"));
+                        "expected one of: hal, loop, arms, world, assist, safety, study, lcm, sim)"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/rate: unknown key",
                         "expected one of: rate_hz, max_consecutive_overruns, realtime"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/realtime/prio: unknown key",

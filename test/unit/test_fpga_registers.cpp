@@ -47,7 +47,7 @@ RunConfig shipped_config(const std::string& device) {
 }
 
 sim::FpgaEmulatorSetup lockstep_setup(const RunConfig& config) {
-  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config);
+  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
   setup.lockstep = true;
   setup.unlink_on_close = true;
   return setup;

@@ -79,7 +79,7 @@ struct SafetyRig {
     config.hal.fpga.emulator.lockstep = lockstep;
     std::string error;
     ASSERT_TRUE(load_arm_set(config, &arms, &error)) << error;
-    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config);
+    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
     setup.unlink_on_close = true;
     emulator.reset(sim::FpgaEmulator::create(setup, &error));
     ASSERT_TRUE(emulator) << error;

@@ -69,7 +69,7 @@ struct FpgaRig {
     config.hal.fpga.clock = FpgaClock::kBoard;
     config.hal.fpga.emulator.lockstep = true;
     if (!load_arm_set(config, &arms, error)) return false;
-    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config);
+    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
     setup.sim.with_world = true;
     setup.unlink_on_close = true;
     emulator.reset(sim::FpgaEmulator::create(setup, error));

@@ -143,7 +143,7 @@ TEST(RegraspWorld, TheStudysStitchIsPulledThroughWithTheRegraspsItsArcNeeds) {
   ASSERT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/study.json", &setup.config, &errors));
   std::string error;
   ASSERT_TRUE(assist_settings_from(setup.config, &setup.settings, &error)) << error;
-  setup.world = sim::sim_backend_config_from(setup.config).world_params;
+  setup.world = sim::sim_backend_config_from(setup.config, setup.config.sim).world_params;
   const double grasp_sweep = setup.settings.extraction_grasp_sweep;
   ASSERT_GT(grasp_sweep, 0.0);
   ASSERT_LT(grasp_sweep, setup.settings.extraction_sweep);

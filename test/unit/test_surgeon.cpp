@@ -36,7 +36,7 @@ app::StudySetup study_setup() {
   EXPECT_TRUE(load_config(kStudyConfig.c_str(), &setup.config, &errors));
   std::string error;
   EXPECT_TRUE(assist_settings_from(setup.config, &setup.settings, &error)) << error;
-  setup.world = sim::sim_backend_config_from(setup.config).world_params;
+  setup.world = sim::sim_backend_config_from(setup.config, setup.config.sim).world_params;
   return setup;
 }
 

@@ -1,0 +1,54 @@
+// The rows of /sim (sim_config.h).
+#include "sim_hal/sim_config.h"
+
+#include "core/config/config_key_rows.h"
+
+namespace suture {
+namespace {
+
+using namespace config_rows;
+#define BIND(T, member) BIND_IN(SimConfig, T, member)
+
+// One arm's simulated friction deviation (issue 13: the simulated robot differs from its URDF).
+#define SIM_FRICTION_ROWS(I, NAME)                                                                        \
+  array_key("/friction/" NAME "/coulomb_deviation", BIND(double[8], friction_coulomb_deviation[I]), \
+            "[0, 0, 0, 0, 0, 0, 0, 0]", -0.9, 10, "",                                                    \
+            "Simulated arm's true Coulomb friction per joint = URDF friction x (1 + this)."),           \
+      array_key("/friction/" NAME "/viscous_deviation", BIND(double[8], friction_viscous_deviation[I]), \
+                "[0, 0, 0, 0, 0, 0, 0, 0]", -0.9, 10, "",                                                \
+                "Simulated arm's true viscous friction per joint = URDF damping x (1 + this).")
+
+const ConfigKey kKeys[] = {
+    int_key("/seed", BIND(int, seed), "1", 0, kIntMax, "",
+            "Seed of every random source of the simulation (noise, scripted operator)."),
+    int_key("/substeps", BIND(int, substeps), "1", 1, 100, "",
+            "Integration steps of the simulated dynamics per control period."),
+    bool_key("/realtime", BIND(bool, realtime), "false",
+             "Pace the simulated clock to the wall clock; false runs as fast as possible."),
+    bool_key("/world", BIND(bool, world), "true",
+             "Simulate the tissue phantom, the needle in PSM1's jaw and the trocar force sensors."),
+    number_key("/phantom/marks_separation_m", BIND(double, marks_separation_m), "0.012", 0.001, 0.0175, "m",
+               "Distance between the phantom's two marked points (the stitch the study's subjects select)."),
+    bool_key("/grasp/slip", BIND(bool, grasp_slip), "false",
+             "The needle slips in the holder's jaw when the tissue's load at the grasp exceeds the jaw's friction "
+             "(docs/sim_world.md, \"Grasp\"); false keeps the grasp rigid."),
+    number_key("/grasp/grip_force_n", BIND(double, grasp_grip_force_n), "10", 0, 200, "N",
+               "Normal force of each closed jaw face on the needle's wire."),
+    number_key("/grasp/friction_coefficient", BIND(double, grasp_friction_coefficient), "0.3", 0, 2, "",
+               "Coulomb friction coefficient of the jaw faces on the wire."),
+    SIM_FRICTION_ROWS(0, "MTMR"),
+    SIM_FRICTION_ROWS(1, "MTML"),
+    SIM_FRICTION_ROWS(2, "PSM1"),
+    SIM_FRICTION_ROWS(3, "PSM2"),
+};
+
+#undef SIM_FRICTION_ROWS
+#undef BIND
+
+}  // namespace
+
+ConfigRows<SimConfig> sim_config_rows() {
+  return ConfigRows<SimConfig>{kKeys, static_cast<int>(sizeof kKeys / sizeof kKeys[0])};
+}
+
+}  // namespace suture

@@ -1,0 +1,29 @@
+// The simulated backend's configuration, /sim/... of the run's file: the seed, the integration,
+// the simulated world and the simulated arms' true friction (sim_backend.h turns it and the
+// core's Config into the backend's own SimBackendConfig).
+#pragma once
+
+#include "core/config/config.h"
+
+namespace suture {
+
+struct SimConfig {
+  int seed = 1;
+  int substeps = 1;           // integration steps per control period
+  bool realtime = false;      // pace the simulated clock to the wall clock
+  bool world = true;          // simulate the tissue phantom, the needle and the trocar sensor
+  double marks_separation_m = 0.012;  // the phantom's two marks, this far apart
+  // The needle in the holder's jaw (sim_hal/grasp_slip.h): rigid unless grasp_slip.
+  bool grasp_slip = false;
+  double grasp_grip_force_n = 10.0;
+  double grasp_friction_coefficient = 0.3;
+  // The simulated arms' true joint friction: the URDF's nominal moved by these fractions per
+  // joint (sim_hal/arm_sim.h). The controller never reads them.
+  double friction_coulomb_deviation[kArmCount][8] = {};
+  double friction_viscous_deviation[kArmCount][8] = {};
+};
+
+// The section's rows (paths below its prefix; app/run_config.cpp binds it).
+ConfigRows<SimConfig> sim_config_rows();
+
+}  // namespace suture
