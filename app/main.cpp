@@ -29,6 +29,8 @@ bool load_emulator_config(const char* path, suture::EmulatorConfig* out, suture:
   if (out) {
     static_cast<suture::Config&>(*out) = run;
     out->sim = run.sim;
+    out->hal.fpga = run.hal.fpga;
+    out->hal.socketcan = run.hal.socketcan;
   }
   return true;
 }

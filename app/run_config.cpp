@@ -1,17 +1,21 @@
 // The run's sections bound into one table (run_config.h).
 #include "app/run_config.h"
 
+#include "app/backends.h"
+
 #include <memory>
 
 namespace suture {
 
 std::vector<ConfigSection> run_config_sections(RunConfig* run) {
-  return {
+  std::vector<ConfigSection> sections = {
       bind_config_section<Config>("", core_config_rows(), run),
       bind_config_section("/loop/realtime", realtime_config_rows(), run ? &run->realtime : nullptr),
       bind_config_section("/lcm", lcm_config_rows(), run ? &run->lcm : nullptr),
-      bind_config_section("/sim", sim_config_rows(), run ? &run->sim : nullptr),
   };
+  // /hal/backend and each backend's section: the rows of app/backends.cpp.
+  for (const ConfigSection& s : backend_config_sections(run)) sections.push_back(s);
+  return sections;
 }
 
 std::vector<BoundConfigKey> run_config_keys() {

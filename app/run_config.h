@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/config/config.h"
+#include "app/hal_config.h"
 #include "app/realtime_config.h"
 #include "msgs/lcm_config.h"
 #include "sim_hal/sim_config.h"
@@ -21,7 +22,8 @@ namespace suture {
 struct RunConfig : Config {
   RealtimeConfig realtime;  // /loop/realtime (app/realtime_config.h)
   LcmConfig lcm;            // /lcm (msgs/lcm_config.h)
-  SimConfig sim;            // /sim (sim_hal/sim_config.h)
+  HalConfig hal;            // /hal (app/hal_config.h): the backend and the hardware backends' sections
+  SimConfig sim;            // /sim (sim_hal/sim_config.h), the simulated backend's section
 };
 
 // The run's sections in the order of the documentation, bound to *run (null: to no struct, for

@@ -5,12 +5,18 @@
 #pragma once
 
 #include "core/config/config.h"
+#include "hal/fpga/fpga_config.h"
+#include "hal/socketcan/socketcan_config.h"
 #include "sim_hal/sim_config.h"
 
 namespace suture {
 
 struct EmulatorConfig : Config {
   SimConfig sim;  // /sim
+  struct {
+    FpgaConfig fpga;            // /hal/fpga
+    SocketCanConfig socketcan;  // /hal/socketcan
+  } hal;
 };
 
 // Reads the run's file at `path` into *out; false with every error in *errors.

@@ -14,12 +14,7 @@ namespace {
 using namespace config_rows;
 #define BIND(T, member) BIND_IN(Config, T, member)
 
-const char* const kHalBackendNames[] = {"sim", "socketcan", "fpga", nullptr};
-const char* const kCanSlaveModeNames[] = {"position", "velocity", nullptr};
-const char* const kCanClockNames[] = {"monotonic", "sync", nullptr};
-const char* const kCanFrameFormatNames[] = {"classic", "fd", nullptr};
 const char* const kParadigmNames[] = {"telemanipulation", "supervised", "shared_vf", "shared_mapping", nullptr};
-const char* const kFpgaClockNames[] = {"host", "board", nullptr};
 
 // THE TABLE: the one place keys are defined. Keep the defaults equal to those in config.h.
 #define ARM_ROWS(I, NAME, TIP)                                                                    \
@@ -38,125 +33,7 @@ const char* const kFpgaClockNames[] = {"host", "board", nullptr};
 
 
 
-// One arm's FPGA rows: its boards, conversions, coupling and the backend's joint servo.
-#define FPGA_ARM_ROWS(I, NAME, BOARDS, ENCODER, POT, POT_OFFSET, KT, COUPLING_AXIS, COUPLING, KP, KD)           \
-  array_key("/hal/fpga/arms/" NAME "/boards", BIND(double[2], hal.fpga.arms[I].boards), BOARDS, 0, 15, "",       \
-            "Board numbers carrying axes 0-3 and 4-7 (integers; each board one arm's)."),                        \
-      array_key("/hal/fpga/arms/" NAME "/encoder_counts_per_unit",                                               \
-                BIND(double[8], hal.fpga.arms[I].encoder_counts_per_unit), ENCODER, 1, 1e9, "counts/rad or m",   \
-                "Encoder counts per actuator radian (metre for a prismatic actuator)."),                        \
-      array_key("/hal/fpga/arms/" NAME "/pot_counts_per_unit", BIND(double[8], hal.fpga.arms[I].pot_counts_per_unit), \
-                POT, 1, 1e9, "counts/rad or m", "Potentiometer ADC counts per actuator radian (or metre)."),   \
-      array_key("/hal/fpga/arms/" NAME "/pot_offset_counts", BIND(double[8], hal.fpga.arms[I].pot_offset_counts), \
-                POT_OFFSET, 0, 65535, "counts", "Potentiometer ADC reading at actuator position 0."),           \
-      array_key("/hal/fpga/arms/" NAME "/dac_counts_per_A", BIND(double[8], hal.fpga.arms[I].dac_counts_per_A), \
-                "[5242.88, 5242.88, 5242.88, 5242.88, 5242.88, 5242.88, 5242.88, 5242.88]", 1, 1e6, "counts/A",  \
-                "Current command (DAC) and feedback (ADC) counts per ampere about the 0x8000 midpoint."),       \
-      array_key("/hal/fpga/arms/" NAME "/torque_constant", BIND(double[8], hal.fpga.arms[I].torque_constant), KT, \
-                0, 1000, "N m/A or N/A", "Actuator torque (force) per motor ampere, gear included."),          \
-      array_key("/hal/fpga/arms/" NAME "/current_limit_A", BIND(double[8], hal.fpga.arms[I].current_limit_A),    \
-                "[5, 5, 5, 5, 5, 5, 5, 0]", 0, 6.25, "A",                                                        \
-                "Command clamp and feedback limit per axis; 0 = no motor (never enabled)."),                   \
-      int_key("/hal/fpga/arms/" NAME "/coupling_axis", BIND(int, hal.fpga.arms[I].coupling_axis), COUPLING_AXIS, 0, \
-              4, "", "First axis of the 4x4 actuator-to-joint coupling block (identity elsewhere)."),           \
-      array_key("/hal/fpga/arms/" NAME "/coupling", BIND(double[16], hal.fpga.arms[I].coupling), COUPLING, -100,  \
-                100, "", "Actuator-to-joint position coupling block, row-major: q_joint = C q_actuator."),      \
-      array_key("/hal/fpga/arms/" NAME "/servo_kp", BIND(double[8], hal.fpga.arms[I].servo_kp), KP, 0, 1e5,      \
-                "N m/rad or N/m", "Proportional gain of the backend's joint servo (HOLD, POSITION, VELOCITY)."), \
-      array_key("/hal/fpga/arms/" NAME "/servo_kd", BIND(double[8], hal.fpga.arms[I].servo_kd), KD, 0, 1e4,      \
-                "N m s/rad or N s/m", "Derivative gain of the backend's joint servo."),                         \
-      bool_key("/hal/fpga/arms/" NAME "/servo_gravity", BIND(bool, hal.fpga.arms[I].servo_gravity), "true",     \
-               "The joint servo adds the gravity torques of the arm's model.")
-#define CAN_ARM_ROWS(I, NAME, IFACE, NODE, COUNTS, VELOCITY, KT)                                          \
-  string_key("/hal/socketcan/arms/" NAME "/interface", BIND(char[kCanInterfaceLength], hal.socketcan.arms[I].interface), \
-             IFACE, "CAN interface (bus) of the arm's drives."),                                          \
-      int_key("/hal/socketcan/arms/" NAME "/first_node", BIND(int, hal.socketcan.arms[I].first_node), NODE, 1, 127, \
-              "", "CANopen node id of axis 0; axis i is first_node + i."),                                \
-      array_key("/hal/socketcan/arms/" NAME "/counts_per_unit", BIND(double[8], hal.socketcan.arms[I].counts_per_unit), \
-                COUNTS, 1, 1e9, "1/rad, 1/m", "Encoder counts per rad (revolute) or m (prismatic), per axis."), \
-      array_key("/hal/socketcan/arms/" NAME "/velocity_lsb", BIND(double[8], hal.socketcan.arms[I].velocity_lsb), \
-                VELOCITY, 1e-9, 1, "rad/s, m/s", "Velocity per bit of the feedback's 16-bit velocity, per axis."), \
-      array_key("/hal/socketcan/arms/" NAME "/torque_per_amp", BIND(double[8], hal.socketcan.arms[I].torque_per_amp), \
-                KT, 1e-6, 1000, "N m/A, N/A", "Joint effort per motor ampere (torque constant through the coupling)."), \
-      number_key("/hal/socketcan/arms/" NAME "/current_lsb_A", BIND(double, hal.socketcan.arms[I].current_lsb_A), \
-                 "0.0001", 1e-7, 1, "A", "Current per bit of the 16-bit current (feedback and torque target).")
-#define kCanMtmCounts "[1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6, 1e6]"
-#define kCanPsmCounts "[1e6, 1e6, 1e7, 1e6, 1e6, 1e6, 1e6, 1e6]"
-#define kCanMtmVelocity "[5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4, 1e-3]"
-#define kCanPsmVelocity "[5e-4, 5e-4, 2e-5, 5e-4, 5e-4, 5e-4, 5e-4, 5e-4]"
-
 const ConfigKey kKeys[] = {
-    enum_key("/hal/backend", BIND(HalBackend, hal.backend), kHalBackendNames, "\"sim\"",
-             "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
-
-    string_key("/hal/fpga/device", BIND(char[kConfigPathLength], hal.fpga.device), "\"/dev/shm/suture-fpga\"",
-               "Register window to mmap: a UIO device (/dev/uioN), a file, or a shared-memory object."),
-    enum_key("/hal/fpga/clock", BIND(FpgaClock, hal.fpga.clock), kFpgaClockNames, "\"host\"",
-             "The loop's clock: the host's CLOCK_MONOTONIC, or the boards' timestamp (an emulator's time)."),
-    int_key("/hal/fpga/firmware_minor", BIND(int, hal.fpga.firmware_minor), "0", 0, 65535, "",
-            "Lowest firmware minor version accepted (the major version is the register map's)."),
-    number_key("/hal/fpga/watchdog_ms", BIND(double, hal.fpga.watchdog_ms), "30", 1, 1000, "ms",
-               "Board watchdog: amplifiers off when no command is posted for this long."),
-    number_key("/hal/fpga/board_clock_timeout_ms", BIND(double, hal.fpga.board_clock_timeout_ms), "100", 1, 10000,
-               "ms", "With the board clock: wall time a wait may last before the boards count as stopped."),
-    int_key("/hal/fpga/stale_reads", BIND(int, hal.fpga.stale_reads), "2", 0, 100, "reads",
-            "Consecutive reads of an unchanged board timestamp tolerated (flagged stale) before a read fails."),
-    number_key("/hal/fpga/pot_tolerance_rad", BIND(double, hal.fpga.pot_tolerance_rad), "0.0872664626", 0.001, 1,
-               "rad", "Encoder-potentiometer disagreement allowed on a revolute actuator (and the largest encoder jump)."),
-    number_key("/hal/fpga/pot_tolerance_m", BIND(double, hal.fpga.pot_tolerance_m), "0.005", 0.0001, 0.1, "m",
-               "The same on a prismatic actuator."),
-    number_key("/hal/fpga/pot_latency_ms", BIND(double, hal.fpga.pot_latency_ms), "10", 0, 1000, "ms",
-               "How long a disagreement may last before it is an encoder fault."),
-    int_key("/hal/fpga/current_violations", BIND(int, hal.fpga.current_violations), "100", 1, 100000, "reads",
-            "Consecutive reads with a current feedback beyond its limit that power the arm off."),
-    int_key("/hal/fpga/console_board", BIND(int, hal.fpga.console_board), "0", 0, 15, "",
-            "Board whose digital inputs carry the console pedals and the head sensor."),
-    FPGA_ARM_ROWS(0, "MTMR", "[0, 1]", "[40000, 40000, 40000, 20000, 20000, 20000, 10000, 10000]", "[3000, 3000, 3000, 3000, 3000, 3000, 3000, 3000]", "[32768, 32768, 32768, 32768, 32768, 32768, 32768, 32768]", "[0.6, 1.5, 0.6, 0.1, 0.03, 0.03, 0.01, 0]", "0", "[1, 0, 0, 0, 0, 1, 0, 0, 0, -1, 1, 0, 0, 0.6697, -0.6697, 1]", "[40, 60, 40, 2, 1, 1, 0.05, 0]", "[3, 5, 3, 0.04, 0.03, 0.02, 0.001, 0]"),
-    FPGA_ARM_ROWS(1, "MTML", "[2, 3]", "[40000, 40000, 40000, 20000, 20000, 20000, 10000, 10000]", "[3000, 3000, 3000, 3000, 3000, 3000, 3000, 3000]", "[32768, 32768, 32768, 32768, 32768, 32768, 32768, 32768]", "[0.6, 1.5, 0.6, 0.1, 0.03, 0.03, 0.01, 0]", "0", "[1, 0, 0, 0, 0, 1, 0, 0, 0, -1, 1, 0, 0, 0.6697, -0.6697, 1]", "[40, 60, 40, 2, 1, 1, 0.05, 0]", "[3, 5, 3, 0.04, 0.03, 0.02, 0.001, 0]"),
-    FPGA_ARM_ROWS(2, "PSM1", "[4, 5]", "[60000, 60000, 2000000, 10000, 10000, 10000, 10000, 10000]", "[3000, 3000, 200000, 3000, 3000, 3000, 3000, 3000]", "[32768, 32768, 8192, 32768, 32768, 32768, 32768, 32768]", "[1, 1, 3, 0.2, 0.2, 0.2, 0.2, 0]", "3", "[-1.5632, 0, 0, 0, 0, 1.0186, 0, 0, 0, -0.8306, 0.6089, 0.6089, 0, 0, -1.2177, 1.2177]", "[120, 120, 6000, 6, 6, 6, 6, 0]", "[6, 5, 200, 0.09, 0.09, 0.09, 0.09, 0]"),
-    FPGA_ARM_ROWS(3, "PSM2", "[6, 7]", "[60000, 60000, 2000000, 10000, 10000, 10000, 10000, 10000]", "[3000, 3000, 200000, 3000, 3000, 3000, 3000, 3000]", "[32768, 32768, 8192, 32768, 32768, 32768, 32768, 32768]", "[1, 1, 3, 0.2, 0.2, 0.2, 0.2, 0]", "3", "[-1.5632, 0, 0, 0, 0, 1.0186, 0, 0, 0, -0.8306, 0.6089, 0.6089, 0, 0, -1.2177, 1.2177]", "[120, 120, 6000, 6, 6, 6, 6, 0]", "[6, 5, 200, 0.09, 0.09, 0.09, 0.09, 0]"),
-    bool_key("/hal/fpga/emulator/lockstep", BIND(bool, hal.fpga.emulator.lockstep), "false",
-             "Emulator: advance one control period per complete command post instead of running free."),
-    number_key("/hal/fpga/emulator/update_hz", BIND(double, hal.fpga.emulator.update_hz), "4000", 100, 100000, "Hz",
-               "Emulator, running free: how often the boards refresh their registers."),
-    int_key("/hal/socketcan/bitrate_bps", BIND(int, hal.socketcan.bitrate_bps), "1000000", 10000, 1000000, "bit/s",
-            "Bit rate of every CAN bus (CAN FD: the nominal rate of the arbitration phase); the bus-load check plans against it."),
-    enum_key("/hal/socketcan/frame_format", BIND(CanFrameFormat, hal.socketcan.frame_format), kCanFrameFormatNames,
-             "\"classic\"", "Cyclic frames: classic CAN (an 8-byte PDO per axis) or CAN FD (a packed frame per arm; every bus needs MTU 72)."),
-    int_key("/hal/socketcan/fd/data_bitrate_bps", BIND(int, hal.socketcan.fd_data_bitrate_bps), "5000000", 10000,
-            8000000, "bit/s", "CAN FD: bit rate of the data phase (bit-rate switching); at least /hal/socketcan/bitrate_bps."),
-    bool_key("/hal/socketcan/fd/bit_rate_switch", BIND(bool, hal.socketcan.fd_bit_rate_switch), "true",
-             "CAN FD: send the cyclic frames with BRS (data phase at data_bitrate_bps); false: all at the nominal rate."),
-    enum_key("/hal/socketcan/slave_mode", BIND(CanSlaveMode, hal.socketcan.slave_mode), kCanSlaveModeNames,
-             "\"position\"", "PSM drives' mode: cyclic synchronous position or velocity (masters: torque)."),
-    int_key("/hal/socketcan/heartbeat_period_ms", BIND(int, hal.socketcan.heartbeat_period_ms), "100", 10, 10000,
-            "ms", "Heartbeat producer time written to every node (object 0x1017) at start-up."),
-    int_key("/hal/socketcan/heartbeat_timeout_ms", BIND(int, hal.socketcan.heartbeat_timeout_ms), "350", 20, 60000,
-            "ms", "A node whose heartbeat is older than this is a fault (heartbeat consumer)."),
-    int_key("/hal/socketcan/pdo_timeout_periods", BIND(int, hal.socketcan.pdo_timeout_periods), "3", 1, 100,
-            "periods", "Consecutive periods without an axis' feedback PDO that make a fault (fewer: stale)."),
-    number_key("/hal/socketcan/read_deadline_fraction", BIND(double, hal.socketcan.read_deadline_fraction), "0.5",
-               0.05, 0.9, "", "How long read() waits for the feedback PDOs after SYNC, as a fraction of the period."),
-    int_key("/hal/socketcan/startup_timeout_ms", BIND(int, hal.socketcan.startup_timeout_ms), "2000", 10, 60000,
-            "ms", "Start-up: how long to wait for boot-up, SDO answers and drive state changes."),
-    enum_key("/hal/socketcan/clock", BIND(CanClockSource, hal.socketcan.clock), kCanClockNames, "\"monotonic\"",
-             "Loop clock: the wall clock (real time) or the SYNC count (lockstep with the drives, for emulators)."),
-    int_key("/hal/socketcan/sync_read_timeout_ms", BIND(int, hal.socketcan.sync_read_timeout_ms), "1000", 1, 60000,
-            "ms", "With the sync clock: how long read() waits for the feedback PDOs (wall time)."),
-    CAN_ARM_ROWS(0, "MTMR", "\"vcan0\"", "1", kCanMtmCounts, kCanMtmVelocity, "[1, 1.6, 1, 0.16, 0.05, 0.05, 0.012, 0.012]"),
-    CAN_ARM_ROWS(1, "MTML", "\"vcan1\"", "11", kCanMtmCounts, kCanMtmVelocity, "[1, 1.6, 1, 0.16, 0.05, 0.05, 0.012, 0.012]"),
-    CAN_ARM_ROWS(2, "PSM1", "\"vcan0\"", "21", kCanPsmCounts, kCanPsmVelocity, "[1.8, 1.8, 5, 0.16, 0.16, 0.16, 0.16, 0.16]"),
-    CAN_ARM_ROWS(3, "PSM2", "\"vcan1\"", "31", kCanPsmCounts, kCanPsmVelocity, "[1.8, 1.8, 5, 0.16, 0.16, 0.16, 0.16, 0.16]"),
-    string_key("/hal/socketcan/io/interface", BIND(char[kCanInterfaceLength], hal.socketcan.io_interface),
-               "\"vcan0\"", "CAN interface of the console IO node (pedals, head sensor)."),
-    int_key("/hal/socketcan/io/node", BIND(int, hal.socketcan.io_node), "41", 1, 127, "",
-            "CANopen node id of the console IO node."),
-    int_key("/hal/socketcan/trocar/PSM1/node", BIND(int, hal.socketcan.trocar_node[0]), "42", 1, 127, "",
-            "Node id of PSM1's trocar force sensor (on PSM1's bus)."),
-    int_key("/hal/socketcan/trocar/PSM2/node", BIND(int, hal.socketcan.trocar_node[1]), "43", 1, 127, "",
-            "Node id of PSM2's trocar force sensor (on PSM2's bus)."),
-    number_key("/hal/socketcan/trocar/force_lsb_N", BIND(double, hal.socketcan.trocar_force_lsb_N), "0.001", 1e-6, 1,
-               "N", "Force per bit of the trocar sensors' 16-bit readings."),
 
     number_key("/loop/rate_hz", BIND(double, loop.rate_hz), "1000", 50, 5000, "Hz",
                "Control loop rate."),
@@ -290,20 +167,10 @@ const ConfigKey kKeys[] = {
 constexpr int kKeyCount = static_cast<int>(sizeof(kKeys) / sizeof(kKeys[0]));
 
 #undef ARM_ROWS
-#undef FPGA_ARM_ROWS
-#undef CAN_ARM_ROWS
-#undef kCanMtmCounts
-#undef kCanPsmCounts
-#undef kCanMtmVelocity
-#undef kCanPsmVelocity
 #undef BIND
 
 }  // namespace
 
-const char* hal_backend_name(HalBackend backend) {
-  int i = static_cast<int>(backend);
-  return i >= 0 && i < 3 ? kHalBackendNames[i] : "?";
-}
 
 ConfigRows<Config> core_config_rows() { return ConfigRows<Config>{kKeys, kKeyCount}; }
 

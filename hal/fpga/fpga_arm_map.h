@@ -13,7 +13,7 @@
 #include <cstdint>
 #include <string>
 
-#include "core/config/config.h"
+#include "hal/fpga/fpga_config.h"
 #include "core/model/model.h"
 #include "hal/fpga/fpga_registers.h"
 

@@ -98,9 +98,9 @@ bool command_is_valid(const hal_arm_output& cmd, int dof) {
 
 }  // namespace
 
-FpgaBackendConfig fpga_backend_config_from(const Config& config) {
+FpgaBackendConfig fpga_backend_config_from(const Config& config, const FpgaConfig& fpga) {
   FpgaBackendConfig out;
-  out.fpga = config.hal.fpga;
+  out.fpga = fpga;
   for (int a = 0; a < HAL_ARM_COUNT; ++a) {
     out.arm_present[a] = config.arms[a].present;
     std::snprintf(out.urdf[a], sizeof out.urdf[a], "%s", config.arms[a].urdf);

@@ -41,7 +41,8 @@
 
 #include <cstdint>
 
-#include "core/config/config.h"
+#include "hal/fpga/fpga_config.h"
+#include "hal/fpga/fpga_config.h"
 #include "core/model/model.h"
 #include "hal/fpga/fpga_arm_map.h"
 #include "hal/fpga/fpga_window.h"
@@ -61,7 +62,7 @@ struct FpgaBackendConfig {
   double control_rate_hz = 1000.0;              // the loop's: the VELOCITY mode's integration step
 };
 
-FpgaBackendConfig fpga_backend_config_from(const Config& config);
+FpgaBackendConfig fpga_backend_config_from(const Config& config, const FpgaConfig& fpga);
 
 // The models and board maps of the present arms, as open() builds them (the emulator uses the
 // same). false with one line in *error.

@@ -11,9 +11,9 @@
 
 namespace suture::can {
 
-bool can_backend_config_from(const Config& config, CanBackendConfig* out, std::string* error) {
+bool can_backend_config_from(const Config& config, const SocketCanConfig& s, CanBackendConfig* out,
+                             std::string* error) {
   CanBackendConfig c;
-  const SocketCanConfig& s = config.hal.socketcan;
   std::snprintf(c.source_file, sizeof c.source_file, "%s", config.source_file);
   c.bitrate_bps = s.bitrate_bps;
   c.frame_format = s.frame_format;

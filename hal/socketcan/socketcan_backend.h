@@ -45,7 +45,8 @@
 #include <cstdint>
 #include <string>
 
-#include "core/config/config.h"
+#include "hal/socketcan/socketcan_config.h"
+#include "hal/socketcan/socketcan_config.h"
 #include "hal/hal.h"
 #include "hal/socketcan/canopen.h"
 
@@ -109,7 +110,8 @@ struct NodeTable {
 
 // The arms' buses, nodes, scaling and limits from a configuration (the URDFs are read for the
 // limits). false with *error naming the key or node on a bad or clashing configuration.
-bool can_backend_config_from(const Config& config, CanBackendConfig* out, std::string* error);
+bool can_backend_config_from(const Config& config, const SocketCanConfig& socketcan, CanBackendConfig* out,
+                             std::string* error);
 // Checks node ids (range, duplicates per bus) and the 16-bit ranges; fills *table.
 bool build_node_table(const CanBackendConfig& config, NodeTable* table, std::string* error);
 // True for an axis that takes a cyclic target (every axis but the MTM gripper).

@@ -85,7 +85,7 @@ int can_emulator_command(int argc, char** argv, EmulatorConfigLoader load) {
   }
   static can::CanBackendConfig can_config;
   std::string error;
-  if (!can::can_backend_config_from(config, &can_config, &error)) {
+  if (!can::can_backend_config_from(config, config.hal.socketcan, &can_config, &error)) {
     std::fprintf(stderr, "suture can-emulator: %s\n", error.c_str());
     return 1;
   }

@@ -58,7 +58,7 @@ int fpga_emulator_command(int argc, char** argv, EmulatorConfigLoader load) {
     errors.print(stderr);
     return 1;
   }
-  FpgaEmulatorSetup setup = fpga_emulator_setup_from(config, config.sim);
+  FpgaEmulatorSetup setup = fpga_emulator_setup_from(config, config.sim, config.hal.fpga);
   if (lockstep) setup.lockstep = true;
   setup.unlink_on_close = true;
   std::string error;

@@ -44,13 +44,13 @@ bool fpga_fault_from_name(const char* name, FpgaFaultKind* kind) {
   return false;
 }
 
-FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config, const SimConfig& sim) {
+FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config, const SimConfig& sim, const FpgaConfig& fpga) {
   FpgaEmulatorSetup setup;
-  setup.boards = fpga_backend_config_from(config);
+  setup.boards = fpga_backend_config_from(config, fpga);
   setup.sim = sim_backend_config_from(config, sim);
   setup.sim.with_world = sim.world;
-  setup.lockstep = config.hal.fpga.emulator.lockstep;
-  setup.update_hz = config.hal.fpga.emulator.update_hz;
+  setup.lockstep = fpga.emulator.lockstep;
+  setup.update_hz = fpga.emulator.update_hz;
   return setup;
 }
 

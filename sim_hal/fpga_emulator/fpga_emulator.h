@@ -82,7 +82,7 @@ struct FpgaEmulatorSetup {
   bool unlink_on_close = false;    // remove the window file when the emulator goes
 };
 // From a configuration: /hal/fpga, the arms, /sim and /world (with the world if /sim/world).
-FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config, const SimConfig& sim);
+FpgaEmulatorSetup fpga_emulator_setup_from(const Config& config, const SimConfig& sim, const FpgaConfig& fpga);
 
 class FpgaEmulator {
  public:

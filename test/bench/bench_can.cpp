@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
   config.sim.world = false;
   static CanBackendConfig can;
   std::string error;
-  if (!can_backend_config_from(config, &can, &error)) {
+  if (!can_backend_config_from(config, config.hal.socketcan, &can, &error)) {
     std::fprintf(stderr, "bench_can: %s\n", error.c_str());
     return 1;
   }

@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   config.hal.fpga.clock = FpgaClock::kBoard;
   config.sim.world = false;
 
-  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
+  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim, config.hal.fpga);
   setup.lockstep = true;
   setup.unlink_on_close = true;
   std::string error;
@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_fpga: %s\n", error.c_str());
     return 1;
   }
-  FpgaBackendConfig backend_config = fpga_backend_config_from(config);
+  FpgaBackendConfig backend_config = fpga_backend_config_from(config, config.hal.fpga);
   hal_backend* handle = nullptr;
   hal_error hal_err{};
   if (fpga_hal_methods.open(&backend_config, &handle, &hal_err) != 0) {

@@ -176,13 +176,13 @@ class FpgaRig : public Rig {
     config.hal.fpga.clock = FpgaClock::kBoard;
     config.hal.fpga.emulator.lockstep = true;
     if (!load_arm_set(config, &arms, error)) return false;
-    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
+    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim, config.hal.fpga);
     setup.sim.with_world = true;
     setup.unlink_on_close = true;
     emulator.reset(sim::FpgaEmulator::create(setup, error));
     if (!emulator) return false;
     emulator->start();
-    fpga::FpgaBackendConfig bc = fpga::fpga_backend_config_from(config);
+    fpga::FpgaBackendConfig bc = fpga::fpga_backend_config_from(config, config.hal.fpga);
     hal_error e{};
     if (fpga_hal_methods.open(&bc, &handle_, &e) != 0) {
       *error = e.message;
@@ -226,7 +226,7 @@ class CanRig : public Rig {
     if (!load_default(&config, SUTURE_SOURCE_DIR "/config/hil_can.json", error)) return false;
     config.sim.world = true;
     if (!load_arm_set(config, &arms, error)) return false;
-    if (!can::can_backend_config_from(config, &can_, error)) return false;
+    if (!can::can_backend_config_from(config, config.hal.socketcan, &can_, error)) return false;
     // The emulator is a thread of a shared, loaded machine: give its answers time (the SYNC clock
     // does not move while read() waits, so this changes no figure, only the wall time of a miss).
     can_.read_wait_ns = 250000000;

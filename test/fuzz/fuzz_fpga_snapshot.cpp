@@ -60,7 +60,7 @@ Rig& rig() {
     std::snprintf(config.hal.fpga.device, sizeof config.hal.fpga.device, "%s", path.c_str());
     config.hal.fpga.clock = FpgaClock::kBoard;
     for (int a = 0; a < HAL_ARM_COUNT; ++a) {
-      made->backend_config[a] = fpga_backend_config_from(config);
+      made->backend_config[a] = fpga_backend_config_from(config, config.hal.fpga);
       for (int other = 0; other < HAL_ARM_COUNT; ++other) made->backend_config[a].arm_present[other] = other == a;
     }
     std::string error;

@@ -291,7 +291,7 @@ void put32(std::vector<uint8_t>* out, size_t at, uint32_t v) {
 
 void fpga_snapshots(const RunConfig& config) {
   using namespace suture::fpga;
-  const fpga::FpgaBackendConfig backend_config = fpga_backend_config_from(config);
+  const fpga::FpgaBackendConfig backend_config = fpga_backend_config_from(config, config.hal.fpga);
   fpga::FpgaArms arms;
   std::string error;
   if (!build_fpga_arms(backend_config, &arms, &error)) {

@@ -79,7 +79,7 @@ struct CanRig {
 
   explicit CanRig(bool world = false) : config(hil_config(world)) {
     std::string text;
-    EXPECT_TRUE(can_backend_config_from(config, &can, &text)) << text;
+    EXPECT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &text)) << text;
     // The emulator runs in a thread of a shared machine: give its answers time (the simulated
     // clock does not move while read() waits, so this changes no figure but the wall time).
     can.read_wait_ns = 50000000;
@@ -595,7 +595,7 @@ TEST(CanEmulator, FaultTextsAreCheckedAndNamed) {
   const RunConfig config = hil_config(false);
   CanBackendConfig can;
   std::string error;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   EmulatorFault f;
   ASSERT_TRUE(sim::parse_emulator_fault("emcy:PSM1.2@400", can, &f, &error)) << error;
   EXPECT_EQ(f.kind, sim::EmulatorFaultKind::kEmcy);

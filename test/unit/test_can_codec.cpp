@@ -198,7 +198,7 @@ TEST(CanBusLoad, ShippedHilConfigurationFitsAndTheFiguresAreTheFrameSum) {
   const RunConfig config = shipped_config();
   CanBackendConfig can;
   std::string error;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   ASSERT_EQ(can.bus_count, 2);
   BusLoad loads[kMaxBuses];
   compute_bus_loads(can, loads);
@@ -222,7 +222,7 @@ TEST(CanBusLoad, OneBusForEveryArmAtOneKilohertzIsRefusedNamingBusAndLoad) {
   config.loop.rate_hz = 1000;
   CanBackendConfig can;
   std::string error;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   EXPECT_FALSE(check_bus_loads(can, &error));
   BusLoad loads[kMaxBuses];
   compute_bus_loads(can, loads);
@@ -233,10 +233,10 @@ TEST(CanBusLoad, OneBusForEveryArmAtOneKilohertzIsRefusedNamingBusAndLoad) {
   EXPECT_NE(error.find("over the 70 % limit"), std::string::npos) << error;
   // The paper's 200 Hz with one MTM-PSM pair a bus fits; the same pair at 300 Hz does not.
   config = shipped_config();
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   EXPECT_TRUE(check_bus_loads(can, &error)) << error;
   config.loop.rate_hz = 300;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   EXPECT_FALSE(check_bus_loads(can, &error));
   EXPECT_NE(error.find("bus vcan0"), std::string::npos) << error;
 }
@@ -248,13 +248,13 @@ TEST(CanConfig, ClashingNodeIdsAreNamed) {
   config.hal.socketcan.arms[2].first_node = 5;  // PSM1 onto MTMR's 5..8, same bus
   CanBackendConfig can;
   std::string error;
-  EXPECT_FALSE(can_backend_config_from(config, &can, &error));
+  EXPECT_FALSE(can_backend_config_from(config, config.hal.socketcan, &can, &error));
   EXPECT_NE(error.find("/hal/socketcan/arms/PSM1/first_node (axis 0): node id 5 on vcan0 is taken already (by MTMR axis 4)"),
             std::string::npos)
       << error;
   config = shipped_config();
   config.hal.socketcan.arms[0].first_node = 125;  // 125..132
-  EXPECT_FALSE(can_backend_config_from(config, &can, &error));
+  EXPECT_FALSE(can_backend_config_from(config, config.hal.socketcan, &can, &error));
   EXPECT_NE(error.find("/hal/socketcan/arms/MTMR/first_node (axis 3): node id 128 is outside 1..127"), std::string::npos)
       << error;
 }
@@ -264,13 +264,13 @@ TEST(CanConfig, ScalingThatOverflowsSixteenBitsIsNamed) {
   config.hal.socketcan.arms[3].torque_per_amp[2] = 0.1;  // 9.878 N over 1e-5 N a step
   CanBackendConfig can;
   std::string error;
-  EXPECT_FALSE(can_backend_config_from(config, &can, &error));
+  EXPECT_FALSE(can_backend_config_from(config, config.hal.socketcan, &can, &error));
   EXPECT_NE(error.find("/hal/socketcan/arms/PSM2: axis 2 effort limit 9.878 needs 987800 current steps"),
             std::string::npos)
       << error;
   config = shipped_config();
   config.hal.socketcan.heartbeat_timeout_ms = config.hal.socketcan.heartbeat_period_ms;
-  EXPECT_FALSE(can_backend_config_from(config, &can, &error));
+  EXPECT_FALSE(can_backend_config_from(config, config.hal.socketcan, &can, &error));
   EXPECT_NE(error.find("/hal/socketcan/heartbeat_timeout_ms"), std::string::npos) << error;
 }
 

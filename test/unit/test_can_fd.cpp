@@ -287,7 +287,7 @@ TEST(CanFdBusLoad, OneMasterSlavePairPerBusFitsAtOneKilohertz) {
   const RunConfig config = fd_config();
   CanBackendConfig can;
   std::string error;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   ASSERT_EQ(can.frame_format, CanFrameFormat::kFd);
   BusLoad loads[kMaxBuses];
   compute_bus_loads(can, loads);
@@ -313,7 +313,7 @@ TEST(CanFdBusLoad, OverTheLimitIsRefusedNamingBusKeysAndFigures) {
   config.loop.rate_hz = 1500;
   CanBackendConfig can;
   std::string error;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   BusLoad loads[kMaxBuses];
   compute_bus_loads(can, loads);
   EXPECT_FALSE(check_bus_loads(can, &error));
@@ -326,7 +326,7 @@ TEST(CanFdBusLoad, OverTheLimitIsRefusedNamingBusKeysAndFigures) {
   // Without bit-rate switching the same frames at 1 Mbit/s do not fit 1 kHz either.
   config = fd_config();
   config.hal.socketcan.fd_bit_rate_switch = false;
-  ASSERT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  ASSERT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   EXPECT_FALSE(check_bus_loads(can, &error));
   EXPECT_NE(error.find("without bit-rate switching"), std::string::npos) << error;
 }
@@ -343,20 +343,20 @@ TEST(CanFdConfig, BadFdSettingsAreNamedWithTheirFigures) {
   ASSERT_TRUE(parse_config_text(text.c_str(), "run.json", SUTURE_SOURCE_DIR "/config", &config, &parse_errors));
   CanBackendConfig can;
   std::string error;
-  EXPECT_FALSE(can_backend_config_from(config, &can, &error));
+  EXPECT_FALSE(can_backend_config_from(config, config.hal.socketcan, &can, &error));
   EXPECT_NE(error.find("/hal/socketcan/fd/data_bitrate_bps: 500000 bit/s is below the nominal /hal/socketcan/bitrate_bps "
                        "(1000000 bit/s)"),
             std::string::npos)
       << error;
   config = fd_config();
   config.hal.socketcan.arms[2].counts_per_unit[0] = 1e7;  // PSM1 joint 0 over its limit in counts
-  EXPECT_FALSE(can_backend_config_from(config, &can, &error));
+  EXPECT_FALSE(can_backend_config_from(config, config.hal.socketcan, &can, &error));
   EXPECT_NE(error.find("/hal/socketcan/arms/PSM1/counts_per_unit/0: the joint limit"), std::string::npos) << error;
   EXPECT_NE(error.find("past the 24-bit position of the CAN FD feedback (8388607)"), std::string::npos) << error;
   // The classic layout takes the same scaling (32-bit positions).
   config.hal.socketcan.frame_format = CanFrameFormat::kClassic;
   config.loop.rate_hz = 200;
-  EXPECT_TRUE(can_backend_config_from(config, &can, &error)) << error;
+  EXPECT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &error)) << error;
   // The JSON spelling is checked by the key table.
   const char* bad_json = "{\"hal\": {\"socketcan\": {\"frame_format\": \"xl\", \"fd\": {\"data_bitrate_bps\": 20000000}}}}";
   ConfigErrors errors;
@@ -397,7 +397,7 @@ struct FdRig {
   FdRig() {
     config.sim.world = false;
     std::string text;
-    EXPECT_TRUE(can_backend_config_from(config, &can, &text)) << text;
+    EXPECT_TRUE(can_backend_config_from(config, config.hal.socketcan, &can, &text)) << text;
     can.read_wait_ns = 50000000;  // the emulator's thread on a shared machine
   }
   bool open(const std::vector<std::string>& faults = {}) {

@@ -57,7 +57,7 @@ bool bus_load(const RunConfig& base, const Topology& t, bool fd, double rate_hz,
   c.loop.rate_hz = rate_hz;
   CanBackendConfig can;
   std::string error;
-  EXPECT_TRUE(can_backend_config_from(c, &can, &error)) << error;
+  EXPECT_TRUE(can_backend_config_from(c, c.hal.socketcan, &can, &error)) << error;
   BusLoad loads[kMaxBuses];
   compute_bus_loads(can, loads);
   for (int b = 0; b < can.bus_count; ++b) {

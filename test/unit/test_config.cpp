@@ -222,7 +222,7 @@ TEST(ConfigErrors, UnknownKeys) {
   EXPECT_EQ(c.loop.rate_hz, 123.0);
   EXPECT_EQ(errors.size(), 4u) << all(errors);
   EXPECT_TRUE(has_error(errors, "test.json: /hall: unknown key",
-                        "expected one of: hal, loop, arms, world, assist, safety, study, lcm, sim)"));
+                        "expected one of: loop, arms, world, assist, safety, study, lcm, hal, sim)"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/rate: unknown key",
                         "expected one of: rate_hz, max_consecutive_overruns, realtime"));
   EXPECT_TRUE(has_error(errors, "test.json: /loop/realtime/prio: unknown key",

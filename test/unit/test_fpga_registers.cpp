@@ -47,14 +47,14 @@ RunConfig shipped_config(const std::string& device) {
 }
 
 sim::FpgaEmulatorSetup lockstep_setup(const RunConfig& config) {
-  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
+  sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim, config.hal.fpga);
   setup.lockstep = true;
   setup.unlink_on_close = true;
   return setup;
 }
 
 std::string open_error(const RunConfig& config) {
-  FpgaBackendConfig backend_config = fpga_backend_config_from(config);
+  FpgaBackendConfig backend_config = fpga_backend_config_from(config, config.hal.fpga);
   hal_backend* backend = nullptr;
   hal_error error{};
   if (fpga_hal_methods.open(&backend_config, &backend, &error) == 0) {
@@ -110,7 +110,7 @@ struct Bench {
     std::string error;
     emulator.reset(sim::FpgaEmulator::create(lockstep_setup(config), &error));
     EXPECT_TRUE(emulator) << error;
-    FpgaBackendConfig backend_config = fpga_backend_config_from(config);
+    FpgaBackendConfig backend_config = fpga_backend_config_from(config, config.hal.fpga);
     hal_error hal_err{};
     EXPECT_EQ(fpga_hal_methods.open(&backend_config, &handle, &hal_err), 0) << hal_err.message;
     backend = fpga_backend(handle);

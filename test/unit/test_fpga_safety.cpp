@@ -79,12 +79,12 @@ struct SafetyRig {
     config.hal.fpga.emulator.lockstep = lockstep;
     std::string error;
     ASSERT_TRUE(load_arm_set(config, &arms, &error)) << error;
-    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
+    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim, config.hal.fpga);
     setup.unlink_on_close = true;
     emulator.reset(sim::FpgaEmulator::create(setup, &error));
     ASSERT_TRUE(emulator) << error;
     emulator->start();
-    fpga::FpgaBackendConfig backend_config = fpga::fpga_backend_config_from(config);
+    fpga::FpgaBackendConfig backend_config = fpga::fpga_backend_config_from(config, config.hal.fpga);
     hal_error hal_err{};
     ASSERT_EQ(fpga_hal_methods.open(&backend_config, &handle, &hal_err), 0) << hal_err.message;
     controller.hold.arms = &arms;

@@ -69,14 +69,14 @@ struct FpgaRig {
     config.hal.fpga.clock = FpgaClock::kBoard;
     config.hal.fpga.emulator.lockstep = true;
     if (!load_arm_set(config, &arms, error)) return false;
-    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim);
+    sim::FpgaEmulatorSetup setup = sim::fpga_emulator_setup_from(config, config.sim, config.hal.fpga);
     setup.sim.with_world = true;
     setup.unlink_on_close = true;
     emulator.reset(sim::FpgaEmulator::create(setup, error));
     if (!emulator) return false;
     sim = &emulator->sim();
     emulator->start();
-    fpga::FpgaBackendConfig backend_config = fpga::fpga_backend_config_from(config);
+    fpga::FpgaBackendConfig backend_config = fpga::fpga_backend_config_from(config, config.hal.fpga);
     hal_error hal_err{};
     if (fpga_hal_methods.open(&backend_config, &handle, &hal_err) != 0) {
       *error = hal_err.message;

@@ -243,7 +243,7 @@ TEST(StudyShards, RefusesBadSetAndShardOptionsInOneLineBeforeAnythingRuns) {
   const Case cases[] = {
       {"--set /sim/phantom/marks_sep=0.009",
        "suture study: --set /sim/phantom/marks_sep: unknown key (expected one of: marks_separation_m under /sim/phantom)"},
-      {"--set /surgeon/tremor_sd=0", "suture study: --set /surgeon/tremor_sd: unknown key (expected one of: hal, loop,"},
+      {"--set /surgeon/tremor_sd=0", "suture study: --set /surgeon/tremor_sd: unknown key (expected one of: loop, arms,"},
       {"--set /sim/phantom=0.009", "suture study: --set /sim/phantom: a section, not a key"},
       {"--set /assist/extraction_angle_rad", "suture study: --set '/assist/extraction_angle_rad': expected KEY=VALUE"},
       {"--set =0.7", "suture study: --set '=0.7': expected KEY=VALUE"},
