@@ -24,10 +24,13 @@ FUZZ_SRC  := $(sort $(wildcard test/fuzz/fuzz_*.cpp))
 FUZZ_BINS := $(patsubst test/fuzz/%.cpp,$(FUZZ_DIR)/bin/%,$(FUZZ_SRC))
 # What the targets link, and only that (a clang build of all of core/ would double the build
 # time): the decoders and parsers, what they call, and the two app/ readers with file I/O (the
-# configuration file, the world probe's motion file). An undefined symbol at the link names a
-# file to add here.
+# configuration file, the world probe's motion file). The configuration's sections include each
+# backend row's (app/backends.cpp), so the backends come along. An undefined symbol at the link
+# names a file to add here.
 FUZZ_LIB_SRC := core/config/config_keys.cpp core/config/config_messages.cpp core/config/config_parser.cpp \
-  core/config/config_markdown.cpp app/run_config.cpp app/realtime_config.cpp msgs/lcm_config.cpp sim_hal/sim_config.cpp \
+  core/config/config_markdown.cpp app/run_config.cpp app/realtime_config.cpp msgs/lcm_config.cpp \
+  hal/fpga/fpga_config.cpp hal/socketcan/socketcan_config.cpp sim_hal/sim_config.cpp \
+  app/backends.cpp $(wildcard hal/socketcan/*.cpp) $(wildcard sim_hal/*.cpp) \
   core/model/dynamics.cpp core/model/friction_file.cpp core/model/joint_friction.cpp core/model/kinematics.cpp \
   core/model/text_encoding.cpp core/model/urdf_loader.cpp core/model/urdf_validation.cpp core/robot/arm_set.cpp core/safety/received_bounds.cpp \
   hal/socketcan/canopen.cpp hal/fpga/fpga_arm_map.cpp hal/fpga/fpga_backend.cpp hal/fpga/fpga_window.cpp \
