@@ -140,7 +140,7 @@ using namespace config_rows;
 const ConfigKey kSelectorKeys[] = {
     enum_key("/backend", Bind<HalBackend>{[](void* choice) -> void* { return static_cast<HalBackend*>(choice); },
                                           static_cast<int>(sizeof(HalBackend))},
-             app::kBackendNames, "\"sim\"", "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
+             app::kBackendNames, "Hardware backend: simulated robot, CAN drives, or FPGA register window."),
 };
 
 }  // namespace

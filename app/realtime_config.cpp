@@ -10,13 +10,13 @@ using namespace config_rows;
 #define BIND(T, member) BIND_IN(RealtimeConfig, T, member)
 
 const ConfigKey kKeys[] = {
-    bool_key("/enabled", BIND(bool, enabled), "false",
+    bool_key("/enabled", BIND(bool, enabled),
              "Run the loop thread with SCHED_FIFO (needs the privilege)."),
-    int_key("/priority", BIND(int, priority), "80", 1, 99, "",
+    int_key("/priority", BIND(int, priority), 1, 99, "",
             "SCHED_FIFO priority of the loop thread when realtime is enabled."),
-    int_key("/cpu", BIND(int, cpu), "-1", -1, 255, "",
+    int_key("/cpu", BIND(int, cpu), -1, 255, "",
             "CPU the loop thread is pinned to; -1 = no affinity."),
-    bool_key("/lock_memory", BIND(bool, lock_memory), "true",
+    bool_key("/lock_memory", BIND(bool, lock_memory),
              "Lock all memory (mlockall) before the loop starts, when realtime is enabled."),
 };
 

@@ -11,30 +11,28 @@ using namespace config_rows;
 
 // One arm's simulated friction deviation (issue 13: the simulated robot differs from its URDF).
 #define SIM_FRICTION_ROWS(I, NAME)                                                                        \
-  array_key("/friction/" NAME "/coulomb_deviation", BIND(double[8], friction_coulomb_deviation[I]), \
-            "[0, 0, 0, 0, 0, 0, 0, 0]", -0.9, 10, "",                                                    \
+  array_key("/friction/" NAME "/coulomb_deviation", BIND(double[8], friction_coulomb_deviation[I]), -0.9, 10, "",                                                    \
             "Simulated arm's true Coulomb friction per joint = URDF friction x (1 + this)."),           \
-      array_key("/friction/" NAME "/viscous_deviation", BIND(double[8], friction_viscous_deviation[I]), \
-                "[0, 0, 0, 0, 0, 0, 0, 0]", -0.9, 10, "",                                                \
+      array_key("/friction/" NAME "/viscous_deviation", BIND(double[8], friction_viscous_deviation[I]), -0.9, 10, "",                                                \
                 "Simulated arm's true viscous friction per joint = URDF damping x (1 + this).")
 
 const ConfigKey kKeys[] = {
-    int_key("/seed", BIND(int, seed), "1", 0, kIntMax, "",
+    int_key("/seed", BIND(int, seed), 0, kIntMax, "",
             "Seed of every random source of the simulation (noise, scripted operator)."),
-    int_key("/substeps", BIND(int, substeps), "1", 1, 100, "",
+    int_key("/substeps", BIND(int, substeps), 1, 100, "",
             "Integration steps of the simulated dynamics per control period."),
-    bool_key("/realtime", BIND(bool, realtime), "false",
+    bool_key("/realtime", BIND(bool, realtime),
              "Pace the simulated clock to the wall clock; false runs as fast as possible."),
-    bool_key("/world", BIND(bool, world), "true",
+    bool_key("/world", BIND(bool, world),
              "Simulate the tissue phantom, the needle in PSM1's jaw and the trocar force sensors."),
-    number_key("/phantom/marks_separation_m", BIND(double, marks_separation_m), "0.012", 0.001, 0.0175, "m",
+    number_key("/phantom/marks_separation_m", BIND(double, marks_separation_m), 0.001, 0.0175, "m",
                "Distance between the phantom's two marked points (the stitch the study's subjects select)."),
-    bool_key("/grasp/slip", BIND(bool, grasp_slip), "false",
+    bool_key("/grasp/slip", BIND(bool, grasp_slip),
              "The needle slips in the holder's jaw when the tissue's load at the grasp exceeds the jaw's friction "
              "(docs/sim_world.md, \"Grasp\"); false keeps the grasp rigid."),
-    number_key("/grasp/grip_force_n", BIND(double, grasp_grip_force_n), "10", 0, 200, "N",
+    number_key("/grasp/grip_force_n", BIND(double, grasp_grip_force_n), 0, 200, "N",
                "Normal force of each closed jaw face on the needle's wire."),
-    number_key("/grasp/friction_coefficient", BIND(double, grasp_friction_coefficient), "0.3", 0, 2, "",
+    number_key("/grasp/friction_coefficient", BIND(double, grasp_friction_coefficient), 0, 2, "",
                "Coulomb friction coefficient of the jaw faces on the wire."),
     SIM_FRICTION_ROWS(0, "MTMR"),
     SIM_FRICTION_ROWS(1, "MTML"),

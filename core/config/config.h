@@ -2,16 +2,17 @@
 //
 // The table engine (config_table.h: rows, sections, the parser in config_parser.cpp, the
 // messages in config_messages.cpp, the Markdown generator in config_markdown.cpp) reads the file;
-// the core's rows are kKeys in config_keys.cpp: a key's JSON-pointer path, type, default or
-// requirement, range, unit and a one-line doc. print_config_keys_markdown() prints the table for
+// the core's rows are kKeys in config_keys.cpp: a key's JSON-pointer path, type, requirement,
+// range, unit and a one-line doc. The defaults are the struct initialisers below, written once
+// (the rows have none; the documentation prints them from a default-constructed Config). print_config_keys_markdown() prints the table for
 // docs/configuration.md (a unit test keeps the two equal). Reading the file is the app's
 // (app/config_file.h, load_config): core/ does no file I/O.
 //
 // Config is plain data (fixed-size char arrays, no pointers, no heap), so it can be copied into
 // the real-time side as it is. Parsing allocates: start-up only.
 //
-// Adding a key: add a field below (with the same default as the table) and one row to kKeys
-// in config_keys.cpp, then regenerate docs/configuration.md (see that file). A new section such as
+// Adding a key: add a field below (its initialiser is the default) and one row to kKeys in
+// config_keys.cpp, then regenerate docs/configuration.md (see that file). A new section such as
 // /assist/... is just rows whose paths start with /assist/ and a nested struct here.
 #pragma once
 
@@ -38,7 +39,7 @@ inline const char* arm_name(int arm) { return hal_arm_name(arm); }
 inline bool arm_is_master(int arm) { return arm == 0 || arm == 1; }
 
 // ---------------------------------------------------------------------------------------------
-// The struct. Defaults here equal the table's (a test checks it); enum fields are 32-bit.
+// The struct. Its initialisers are the keys' defaults; enum fields are 32-bit.
 // The collision monitor's forbidden regions (core/safety/collision_monitor.h): the table, a
 // half-space, and the phantom, a box; the controller's own, never the simulator's.
 struct CollisionTableConfig {

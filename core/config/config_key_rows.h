@@ -30,13 +30,12 @@ struct Bind {
         static_cast<int>(sizeof(T))                                  \
   }
 
-inline ConfigKey make_key(const char* path, ConfigType type, const char* default_json, double min,
+inline ConfigKey make_key(const char* path, ConfigType type, double min,
                    double max, const char* unit, const char* doc, void* (*field)(void*),
                    int capacity) {
   ConfigKey k{};
   k.path = path;
   k.type = type;
-  k.default_json = default_json;
   k.required = false;
   k.required_if = nullptr;
   k.min = min;
@@ -50,52 +49,49 @@ inline ConfigKey make_key(const char* path, ConfigType type, const char* default
   return k;
 }
 
-inline ConfigKey bool_key(const char* path, Bind<bool> b, const char* def, const char* doc) {
-  return make_key(path, ConfigType::kBool, def, kUnbounded, kUnbounded, "", doc, b.field, 0);
+inline ConfigKey bool_key(const char* path, Bind<bool> b, const char* doc) {
+  return make_key(path, ConfigType::kBool, kUnbounded, kUnbounded, "", doc, b.field, 0);
 }
-inline ConfigKey int_key(const char* path, Bind<int> b, const char* def, double min, double max,
+inline ConfigKey int_key(const char* path, Bind<int> b, double min, double max,
                   const char* unit, const char* doc) {
-  return make_key(path, ConfigType::kInteger, def, min, max, unit, doc, b.field, 0);
+  return make_key(path, ConfigType::kInteger, min, max, unit, doc, b.field, 0);
 }
-inline ConfigKey number_key(const char* path, Bind<double> b, const char* def, double min, double max,
+inline ConfigKey number_key(const char* path, Bind<double> b, double min, double max,
                      const char* unit, const char* doc) {
-  return make_key(path, ConfigType::kNumber, def, min, max, unit, doc, b.field, 0);
+  return make_key(path, ConfigType::kNumber, min, max, unit, doc, b.field, 0);
 }
 // min_length 1 rejects "", the default max is what the array holds.
 template <int N>
-inline ConfigKey string_key(const char* path, Bind<char[N]> b, const char* def, const char* doc) {
-  return make_key(path, ConfigType::kString, def, 1, N - 1, "", doc, b.field, b.capacity);
+inline ConfigKey string_key(const char* path, Bind<char[N]> b, const char* doc) {
+  return make_key(path, ConfigType::kString, 1, N - 1, "", doc, b.field, b.capacity);
 }
 template <int N>
-inline ConfigKey path_key(const char* path, Bind<char[N]> b, const char* def, const char* doc) {
-  return make_key(path, ConfigType::kPath, def, 1, N - 1, "", doc, b.field, b.capacity);
+inline ConfigKey path_key(const char* path, Bind<char[N]> b, const char* doc) {
+  return make_key(path, ConfigType::kPath, 1, N - 1, "", doc, b.field, b.capacity);
 }
 template <typename E>
-inline ConfigKey enum_key(const char* path, Bind<E> b, const char* const* values, const char* def,
-                   const char* doc) {
+inline ConfigKey enum_key(const char* path, Bind<E> b, const char* const* values, const char* doc) {
   static_assert(sizeof(E) == sizeof(int32_t), "enum fields are 32-bit");
-  ConfigKey k = make_key(path, ConfigType::kEnum, def, kUnbounded, kUnbounded, "", doc, b.field, 0);
+  ConfigKey k = make_key(path, ConfigType::kEnum, kUnbounded, kUnbounded, "", doc, b.field, 0);
   k.enum_values = values;
   return k;
 }
 template <int N>
-inline ConfigKey array_key(const char* path, Bind<double[N]> b, const char* def, double min, double max,
+inline ConfigKey array_key(const char* path, Bind<double[N]> b, double min, double max,
                     const char* unit, const char* doc) {
   static_assert(N <= kConfigMaxArrayLength, "raise kConfigMaxArrayLength");
-  ConfigKey k = make_key(path, ConfigType::kNumberArray, def, min, max, unit, doc, b.field, 0);
+  ConfigKey k = make_key(path, ConfigType::kNumberArray, min, max, unit, doc, b.field, 0);
   k.array_length = N;
   return k;
 }
 // Must be present in every file. (No key uses it yet; later sections will.)
 inline ConfigKey required(ConfigKey k) {
   k.required = true;
-  k.default_json = nullptr;
   return k;
 }
 // Required when the bool key `condition` is true; otherwise absent means the struct's zero.
 inline ConfigKey required_if(ConfigKey k, const char* condition) {
   k.required_if = condition;
-  k.default_json = nullptr;
   return k;
 }
 

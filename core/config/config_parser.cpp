@@ -95,7 +95,6 @@ class Parser {
     }
     walk(doc, "");
     summarize(Kind::kUnknown);
-    apply_defaults();
     summarize(Kind::kValue);
     check_required();
     summarize(Kind::kMissing);
@@ -262,7 +261,7 @@ class Parser {
       int index = find_key(child);
       if (index >= 0) {
         seen_[index] = true;
-        if (!apply(index, value, child, /*from_default=*/false)) bad_[index] = true;
+        if (!apply(index, value, child)) bad_[index] = true;
       } else if (is_section(child)) {
         if (value.is_object()) {
           walk(value, child);
@@ -283,22 +282,6 @@ class Parser {
       if (starts_with(path, b + "/")) return true;
     }
     return false;
-  }
-
-  void apply_defaults() {
-    for (int i = 0; i < key_count(); ++i) {
-      const ConfigKey& k = key(i);
-      if (seen_[i] || !k.default_json) continue;
-      Json value;
-      try {
-        value = Json::parse(k.default_json);
-      } catch (const Json::exception&) {
-        error(path_of(i), std::string("internal error: the table's default is not JSON: ") +
-                              k.default_json);
-        continue;
-      }
-      if (!apply(i, value, path_of(i), /*from_default=*/true)) bad_[i] = true;
-    }
   }
 
   void check_required() {
@@ -334,11 +317,12 @@ class Parser {
   }
 
   // Validates `value` against `k` and stores it. Errors name `pointer`.
-  bool apply(int index, const Json& value, const std::string& pointer, bool from_default) {
+  // Validates `value` against the key and stores it in the section's struct (whose initialisers
+  // are the defaults of the keys the file leaves out).
+  bool apply(int index, const Json& value, const std::string& pointer) {
     const ConfigKey& k = key(index);
-    const std::string prefix = from_default ? "internal error in the table's default: " : "";
     auto fail = [&](const std::string& what) {
-      error(pointer, prefix + what);
+      error(pointer, what);
       return false;
     };
     void* field = field_of(index);
@@ -420,13 +404,13 @@ class Parser {
           const Json& e = value[static_cast<size_t>(i)];
           const std::string element = pointer + "/" + std::to_string(i);
           if (!e.is_number()) {
-            error(element, prefix + "expected a number, " + got(e));
+            error(element, "expected a number, " + got(e));
             ok = false;
             continue;
           }
           x[i] = e.get<double>();
           if (!in_range(k, x[i])) {
-            error(element, prefix + e.dump() + " is out of range: expected a number" +
+            error(element, e.dump() + " is out of range: expected a number" +
                                range_text(k.min, k.max, k.unit));
             ok = false;
           }

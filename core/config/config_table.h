@@ -62,8 +62,7 @@ enum class ConfigType : uint8_t {
 struct ConfigKey {
   const char* path;            // JSON pointer below the section's prefix, e.g. "/url" of "/lcm"
   ConfigType type;
-  const char* default_json;    // the default as JSON text; null = the struct's (see required_*)
-  bool required;               // must be present in the file
+  bool required;               // must be present in the file (else absent: the struct's default)               // must be present in the file
   const char* required_if;     // or: must be present when this bool key (same section) is true
   double min;                  // inclusive; NaN = unbounded. Strings: length in bytes.
   double max;                  //   Arrays: each element.
@@ -128,7 +127,11 @@ bool parse_config_sections(const char* text, const char* file_label, const char*
                            const ConfigSection* sections, int count, ConfigErrors* errors);
 
 // The sections' keys as the Markdown table of docs/configuration.md, followed by a newline;
-// each row's default as the row writes it.
+// each default printed from the section's default-constructed struct.
 std::string config_sections_markdown(const ConfigSection* sections, int count);
+
+// A row's default as JSON text, read from its section's default-constructed struct ("" for an
+// empty string: no default). The documentation prints it; a test parses it back.
+std::string config_key_default_json(const ConfigSection& section, const ConfigKey& key);
 
 }  // namespace suture

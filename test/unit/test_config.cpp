@@ -123,18 +123,27 @@ TEST(Config, DefaultsOfEveryOptionalKey) {
   EXPECT_FALSE(c.sim.realtime);
 }
 
-// Generic over the table, so keys added later are covered: the table's defaults equal the
-// struct's initializers.
-TEST(Config, TableDefaultsEqualStructInitializers) {
-  RunConfig parsed;
-  ConfigErrors errors;
-  ASSERT_TRUE(parse(with_arms(), &parsed, &errors)) << all(errors);
-  RunConfig initial;
-  const std::vector<ConfigSection> parsed_sections = run_config_sections(&parsed);
-  const std::vector<ConfigSection> initial_sections = run_config_sections(&initial);
+// Generic over the table, so keys added later are covered: each default the documentation
+// prints (read from the section's default-constructed struct) is valid for its key and, written
+// into a file, parses back to the struct's initialiser bit for bit (a number printed too short
+// would not).
+TEST(Config, DocumentedDefaultsParseBackToTheStructInitializers) {
+  const RunConfig initial;
+  RunConfig scratch;
+  const std::vector<ConfigSection> sections = run_config_sections(&scratch);
+  const std::vector<ConfigSection> initial_sections = run_config_sections(const_cast<RunConfig*>(&initial));
+  int checked = 0;
   for (const BoundConfigKey& bound : run_config_keys()) {
     const ConfigKey& k = *bound.key;
-    if (!k.default_json) continue;
+    const std::string json = config_key_default_json(sections[bound.section], k);
+    if (json.empty()) continue;  // required, or an empty string (no default)
+    nlohmann::json doc = nlohmann::json::parse(with_arms());
+    doc[nlohmann::json::json_pointer(bound.path)] = nlohmann::json::parse(json);
+    RunConfig parsed;
+    parsed.loop.rate_hz = 123.0;  // overwritten by a successful parse
+    ConfigErrors errors;
+    ASSERT_TRUE(parse(doc.dump(), &parsed, &errors)) << bound.path << " = " << json << "\n" << all(errors);
+    const std::vector<ConfigSection> parsed_sections = run_config_sections(&parsed);
     const void* a = k.field(parsed_sections[bound.section].target);
     const void* b = k.field(initial_sections[bound.section].target);
     size_t size = 0;
@@ -147,10 +156,13 @@ TEST(Config, TableDefaultsEqualStructInitializers) {
       case ConfigType::kString:
       case ConfigType::kPath:
         EXPECT_STREQ(static_cast<const char*>(a), static_cast<const char*>(b)) << bound.path;
+        ++checked;
         continue;
     }
-    EXPECT_EQ(memcmp(a, b, size), 0) << bound.path << " default " << k.default_json;
+    EXPECT_EQ(memcmp(a, b, size), 0) << bound.path << " default " << json;
+    ++checked;
   }
+  EXPECT_GT(checked, 150);  // 202 when written: every key but the required and the empty paths
 }
 
 TEST(Config, AbsentArmNeedsNoUrdf) {
@@ -646,9 +658,6 @@ TEST(ConfigTable, IsConsistent) {
     EXPECT_NE(k.unit, nullptr);
     EXPECT_NE(k.field, nullptr);
     EXPECT_FALSE(k.required && k.required_if);
-    if (k.required || k.required_if) {
-      EXPECT_EQ(k.default_json, nullptr);
-    }
     if (k.required_if) {
       int c = -1;
       for (int j = 0; j < count; ++j) {
