@@ -66,7 +66,7 @@ void servo_telemetry(void* context, const hal_input_frame& in, const hal_output_
 }
 
 // One line naming the keys when the split cannot run; empty when it can (or is off).
-std::string dual_rate_problem(const Config& config, const std::string& path) {
+std::string dual_rate_problem(const RunConfig& config, const std::string& path) {
   if (config.loop.teleop_rate_hz <= 0.0) return "";
   char line[400];
   if (config.loop.teleop_rate_hz < 50.0 || config.loop.teleop_rate_hz > config.loop.rate_hz) {
@@ -154,7 +154,7 @@ int run_command(int argc, char** argv) {
     }
     callbacks = dual.servo_callbacks(servo_side);
   }
-  enter_realtime(config.loop.realtime, stderr);
+  enter_realtime(config.realtime, stderr);
   if (split) dual.start_thread();
   if (!loop.start(backend.handle, ls, script_player.wrap(callbacks))) {
     if (split) dual.stop_thread();
