@@ -1,7 +1,7 @@
 // Loads the page of `suture view` in headless Chromium for S seconds and prints, as JSON, the
 // page's publish-to-render latencies (render wall time minus the LCM message's timestamp_ns, for
 // each /joints it drew) and bridge-to-render latencies, and its frame rate.
-// usage: node bench_page.cjs --url URL --from EPOCH_S --until EPOCH_S --out FILE
+// usage: node bench_page.cjs --url URL --from EPOCH_S --until EPOCH_S --out FILE [--width W --height H]
 // (measures from EPOCH_S or the page's load, whichever is later, to the other EPOCH_S)
 "use strict";
 const fs = require("fs");
@@ -16,7 +16,7 @@ for (let i = 2; i < process.argv.length; i++) args[process.argv[i].replace(/^--/
   const browser = await chromium.launchPersistentContext(profile, {
     executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
     headless: true,
-    viewport: { width: 960, height: 540 },
+    viewport: { width: Number(args.width || 960), height: Number(args.height || 540) },
     args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
       "--disable-component-update", "--disable-sync", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"],
   });
