@@ -148,6 +148,26 @@ double jaw_depth_below_surface(const sim::World& w, const Pose& tip_world) {
 
 }  // namespace
 
+// Whether PSM2 at q2 clears PSM1 at q1 by every pair's margin in a hand-over (the wrists' and jaws'
+// hand-over margin, the shafts' full one) plus kHandoverGraspSlack_m.
+bool handover_grasp_clear(Session& s, const JointVector& q1, const JointVector& q2, std::string* why) {
+  CollisionMonitorState& monitor = s.assist.collision;
+  const bool was = monitor.handover;
+  collision_set_handover(monitor, true);
+  const JointVector q[kCollisionArms] = {q1, q2};
+  bool clear = true;
+  for (int p = 0; p < monitor.pair_count && clear; ++p) {
+    if (monitor.pair[p].region >= 0) continue;  // the regions are the approach's, checked by the servo
+    const double d = collision_pair_distance(monitor, p, q);
+    if (d < collision_pair_margin(monitor, p) + kHandoverGraspSlack_m) {
+      clear = false;
+      *why = std::string("grasping against PSM1: ") + monitor.pair[p].name + " " + std::to_string(d * 1e3) + " mm";
+    }
+  }
+  collision_set_handover(monitor, was);
+  return clear;
+}
+
 bool choose_handover_grasp(Session& s, const StudySetup& setup, const StitchPlan& extraction, const JointVector& q1,
                            Pose* jaw2, JointVector* q2, std::string* error) {
   // PSM2 must follow its first grasp's share of the extraction (the later grasps repeat the same
@@ -156,11 +176,22 @@ bool choose_handover_grasp(Session& s, const StudySetup& setup, const StitchPlan
                            ? std::min(1.0, extraction_segment_sweep(s.assist.settings, 0.0) / extraction.path.sweep())
                            : 1.0;
   const double angles[] = {0.0, -0.1, 0.1, -0.2, 0.2, -0.3, 0.3};
-  const double tilts[] = {0.0, -0.2, 0.2, -0.4, 0.4, 0.6};
+  const double tilts[] = {0.0, -0.2, 0.2, -0.4, 0.4, 0.6, 0.8, 1.0};
   const CollisionSettings& collision = s.assist.settings.collision;
+  // The two largest tilts only with the monitor on (without it the grid, and so every grasp the
+  // study picks, is what it was).
+  const int tilt_count = collision.enabled ? 8 : 6;
+  // PSM1 where it will hold the needle for the hand-over: the insertion's end (the extraction's start).
+  JointVector q1_handover;
+  if (collision.enabled) {
+    const Pose held = jaw_pose_for_needle_tip(s.assist.needle_grasp[0], extraction.frame * extraction.path.tip_pose(0.0));
+    const Pose targets[2] = {held, held};
+    if (!solve_tool_pose(s, kStudyPSM1, targets, 2, &q1_handover, error)) return false;
+  }
   std::string why = "no grasp of the grid";
   for (double da : angles) {
-    for (double dt : tilts) {
+    for (int k = 0; k < tilt_count; ++k) {
+      const double dt = tilts[k];
       const Pose jaw = extraction_jaw_in_needle_tip(s.assist.needle_grasp[0], setup.handover_grasp_angle_rad + da,
                                                     setup.handover_grasp_tilt_rad + dt);
       const Pose grasp_pose = extraction.frame * extraction.path.tip_pose(0.0) * jaw;
@@ -185,11 +216,18 @@ bool choose_handover_grasp(Session& s, const StudySetup& setup, const StitchPlan
         }
         const JointVector q[kCollisionArms] = {q1, *q2};
         int pair = -1;
-        if (collision_all_clear(s.assist.collision, q, collision.margin_m + kHandoverWaitSlack_m, &pair)) {
-          *jaw2 = jaw;
-          return true;
+        if (!collision_all_clear(s.assist.collision, q, collision.margin_m + kHandoverWaitSlack_m, &pair)) {
+          why = std::string("waiting against PSM1: ") + s.assist.collision.pair[pair].name;
+          continue;
         }
-        why = std::string("waiting against PSM1: ") + s.assist.collision.pair[pair].name;
+        // The grasp itself, PSM1 holding the needle: the monitor's hand-over limits must let
+        // PSM2's jaw get there (a real jaw cannot go through the other instrument's wrist).
+        JointVector q2_grasp;
+        const Pose at_grasp[2] = {grasp_pose, grasp_pose};
+        if (!solve_tool_pose(s, kStudyPSM2, at_grasp, 2, &q2_grasp, &why)) break;
+        if (!handover_grasp_clear(s, q1_handover, q2_grasp, &why)) break;  // further back does not help
+        *jaw2 = jaw;
+        return true;
       }
     }
   }

@@ -13,7 +13,14 @@ namespace suture::app {
 // clear of PSM1 at `q1` (its insertion start) by the collision monitor's margin and
 // kHandoverWaitSlack_m (further back, up to 3 steps of handover_backoff_m, when the first does
 // not clear: a surgeon does not park one instrument against the other).
+// With the monitor on, the grasp itself must also clear PSM1 (holding the needle at the
+// insertion's end) by the monitor's hand-over limits and kHandoverGraspSlack_m, so that the
+// monitor lets PSM2's jaw reach it: the first of the grid that does, tilting further about the
+// jaw (up to 1.6 rad, only with the monitor on) where the study's default does not (at the
+// planned hand-over its jaw overlaps PSM1's wrist capsule by 6 mm: the simulator has no
+// instrument-instrument contact).
 constexpr double kHandoverWaitSlack_m = 0.002;
+constexpr double kHandoverGraspSlack_m = 0.0005;
 bool choose_handover_grasp(Session& s, const StudySetup& setup, const StitchPlan& extraction, const JointVector& q1,
                            Pose* jaw2, JointVector* q2, std::string* error);
 

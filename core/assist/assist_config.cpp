@@ -17,8 +17,20 @@ bool collision_settings_from(const Config& config, CollisionSettings* out, std::
   out->enabled = c.enabled;
   out->margin_m = c.margin_m;
   out->hard_limit_m = c.hard_limit_m;
+  out->handover_margin_m = c.handover_margin_m;
+  out->handover_hard_limit_m = c.handover_hard_limit_m;
   if (c.hard_limit_m > c.margin_m) {
     *error = std::string(config.source_file) + ": /safety/collision/hard_limit_m: above /safety/collision/margin_m";
+    return false;
+  }
+  if (c.handover_margin_m > c.margin_m) {
+    *error = std::string(config.source_file) +
+             ": /safety/collision/handover_margin_m: above /safety/collision/margin_m (the hand-over only relaxes it)";
+    return false;
+  }
+  if (c.handover_hard_limit_m > c.handover_margin_m) {
+    *error = std::string(config.source_file) +
+             ": /safety/collision/handover_hard_limit_m: above /safety/collision/handover_margin_m";
     return false;
   }
   if (c.table.enabled) {

@@ -544,6 +544,7 @@ void command_arms(AssistController& c, const hal_input_frame& in, hal_output_fra
 void check_commands(AssistController& c, const hal_input_frame& in, hal_output_frame& out) {
   AssistTick& t = c.tick;
   if (c.limits.collision.limit_frame && c.tick.readable) collision_set_opening(c.collision, assist_phantom_opening_center(c));
+  if (c.limits.collision.limit_frame) collision_set_handover(c.collision, assist_handover_phase(c));
   // The monitor's state is this controller's own, also in a copy of it (the benchmark's replays).
   if (c.limits.collision.limit_frame) c.limits.collision.context = &c.collision;
   t.safety = run_safety_stage(c.limits, t.commands_finite, in, out);
@@ -578,6 +579,10 @@ Vec3 assist_phantom_opening_center(const AssistController& c) {
     return c.plan[0].frame * (c.stitch.frame.inverse() * middle);
   }
   return c.reading[slave_of(0)].tip.p;
+}
+
+bool assist_handover_phase(const AssistController& c) {
+  return c.status.has_stitch && c.phase_started[0] && c.fsm.state != FsmState::kInsertionActive && !c.phase_finished[1];
 }
 
 bool assist_tick(void* context, const hal_input_frame& in, hal_output_frame& out) {

@@ -207,6 +207,13 @@ void assist_hal_faults(void* controller, const hal_fault_report& report);
 // PSM1's tool tip (the instrument whose touch selects), as this tick estimates it.
 Vec3 assist_phantom_opening_center(const AssistController& controller);
 
+// Whether the PSMs are in a hand-over (the collision monitor's hand-over limits for their wrists
+// and jaws, docs/ARCHITECTURE.md "Collision monitor"), from the controller's own state: the
+// insertion of the accepted stitch has run and is over (its paradigm left kInsertionActive), and
+// the extraction has not drawn its last grasp. That spans PSM2 taking the needle from PSM1, the
+// extraction beside PSM1's jaw and the regrasps; a new stitch or a reset ends it.
+bool assist_handover_phase(const AssistController& controller);
+
 // Set-up and tests: takes `selection` as if both points had just been touched (the FSM must be
 // in stitch selection). Returns kNone when the stitch was accepted and stored.
 StitchRejection assist_select_stitch(AssistController& controller, const StitchSelection& selection);

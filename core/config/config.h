@@ -209,10 +209,14 @@ struct CollisionPhantomConfig {
   char parts[kConfigNameLength] = "shaft";
 };
 struct CollisionConfig {
-  // Off until the study's hand-over clears it (docs/ARCHITECTURE.md "Collision monitor").
+  // Off until the study's hand-over passes with it (docs/ARCHITECTURE.md "Collision monitor").
   bool enabled = false;
   double margin_m = 0.003;
   double hard_limit_m = 0.001;
+  // The PSM1-PSM2 wrist and jaw pairs while the controller's state says a hand-over (docs/ARCHITECTURE.md
+  // "Collision monitor"): one instrument takes the needle from the other, millimetres apart.
+  double handover_margin_m = 0.001;
+  double handover_hard_limit_m = 0.0;
   CollisionTableConfig table;
   CollisionPhantomConfig phantom;
 };

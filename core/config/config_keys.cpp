@@ -291,11 +291,16 @@ const ConfigKey kKeys[] = {
                "suture master: a fixture torque pushing a joint this close to its URDF limit outwards is refused."),
     bool_key("/safety/collision/enabled", BIND(bool, safety.collision.enabled), "false",
              "The collision monitor: the PSMs' URDF capsules against each other and the regions below, every tick. "
-             "Off by default: the study's hand-over brings PSM2's jaws within the margin of PSM1's wrist (docs/ARCHITECTURE.md)."),
+             "Off by default: with it on, the study's hand-overs end in refusals (docs/ARCHITECTURE.md)."),
     number_key("/safety/collision/margin_m", BIND(double, safety.collision.margin_m), "0.003", 0, 0.05, "m",
                "A command bringing a pair closer than this is scaled to stop at it (a fault; the arms go on)."),
     number_key("/safety/collision/hard_limit_m", BIND(double, safety.collision.hard_limit_m), "0.001", 0, 0.05, "m",
                "A pair closer than this in the outgoing command: the safe state, latched (at most the margin)."),
+    number_key("/safety/collision/handover_margin_m", BIND(double, safety.collision.handover_margin_m), "0.001", 0, 0.05,
+               "m", "The margin of the PSM1-PSM2 wrist and jaw pairs from the end of the insertion to the end of the "
+               "extraction (the hand-over and the regrasps); at most the margin."),
+    number_key("/safety/collision/handover_hard_limit_m", BIND(double, safety.collision.handover_hard_limit_m), "0",
+               0, 0.05, "m", "The hard limit of those pairs then (at most the hand-over margin)."),
     bool_key("/safety/collision/table/enabled", BIND(bool, safety.collision.table.enabled), "true",
              "Forbidden region 'table': the half-space below the table top."),
     array_key("/safety/collision/table/point_m", BIND(double[3], safety.collision.table.point_m), "[0, 0, -0.15]", -10,

@@ -180,16 +180,36 @@ bool all_clear_placed(CollisionMonitorState& m, double threshold, int* first_pai
   return true;
 }
 
-// The nearest pair under `threshold` (capsules placed) and its distance.
-int nearest_pair_under(CollisionMonitorState& m, double threshold, double* distance) {
-  int nearest = -1;
-  *distance = threshold;
+// Which of a pair's two thresholds, and its value now (a hand-over pair's are the hand-over's
+// during one).
+enum class Limit { kMargin, kHard };
+double limit_of(const CollisionMonitorState& m, const CollisionPair& p, Limit limit) {
+  const bool relieved = m.handover && p.handover;
+  if (limit == Limit::kMargin) return relieved ? m.settings.handover_margin_m : m.settings.margin_m;
+  return relieved ? m.settings.handover_hard_limit_m : m.settings.hard_limit_m;
+}
+
+// Every pair at or beyond its own threshold (capsules placed).
+bool all_clear_of(CollisionMonitorState& m, Limit limit) {
   for (int i = 0; i < m.pair_count; ++i) {
-    if (!pair_within(m, m.pair[i], threshold)) continue;
-    const double d = pair_distance(m, m.pair[i], threshold);
+    if (pair_within(m, m.pair[i], limit_of(m, m.pair[i], limit))) return false;
+  }
+  return true;
+}
+
+// The nearest pair under its own threshold (capsules placed), its distance and that threshold.
+int nearest_pair_under_its(CollisionMonitorState& m, Limit limit, double* distance, double* threshold) {
+  int nearest = -1;
+  *distance = 0.0;
+  *threshold = 0.0;
+  for (int i = 0; i < m.pair_count; ++i) {
+    const double t = limit_of(m, m.pair[i], limit);
+    if (!pair_within(m, m.pair[i], t)) continue;
+    const double d = pair_distance(m, m.pair[i], t);
     if (nearest < 0 || d < *distance) {
       nearest = i;
       *distance = d;
+      *threshold = t;
     }
   }
   return nearest;
@@ -264,6 +284,12 @@ bool collision_monitor_init(CollisionMonitorState& m, const RobotModel& psm1, co
     *error = "/safety/collision: the hard limit is above the margin";
     return false;
   }
+  if (!(settings.handover_margin_m <= settings.margin_m) ||
+      !(settings.handover_hard_limit_m <= settings.handover_margin_m)) {
+    *error = "/safety/collision: the hand-over margin is above the margin, or its hard limit above it";
+    return false;
+  }
+  m.handover = false;
   for (int a = 0; a < kCollisionArms; ++a) {
     if (m.model[a]->capsule_count == 0) {
       *error = std::string(kArmNames[a]) + ": the URDF '" + m.model[a]->name +
@@ -278,6 +304,8 @@ bool collision_monitor_init(CollisionMonitorState& m, const RobotModel& psm1, co
     p.arm_b = arm_b;
     p.capsule_b = capsule_b;
     p.region = region;
+    p.handover = region < 0 && (name_listed(kHandoverParts, m.model[arm_a]->capsule[capsule_a].name) ||
+                                name_listed(kHandoverParts, m.model[arm_b]->capsule[capsule_b].name));
     if (region >= 0) {
       std::snprintf(p.name, sizeof p.name, "%s %s / %s", kArmNames[arm_a], m.model[arm_a]->capsule[capsule_a].name,
                     settings.region[region].name);
@@ -326,6 +354,12 @@ void collision_set_opening(CollisionMonitorState& m, const Vec3& center) {
   }
 }
 
+void collision_set_handover(CollisionMonitorState& m, bool handover) { m.handover = handover; }
+
+double collision_pair_margin(const CollisionMonitorState& m, int p) { return limit_of(m, m.pair[p], Limit::kMargin); }
+
+double collision_pair_hard_limit(const CollisionMonitorState& m, int p) { return limit_of(m, m.pair[p], Limit::kHard); }
+
 CollisionMonitor collision_monitor_hook(CollisionMonitorState& m) {
   CollisionMonitor hook;
   if (!m.settings.enabled) return hook;
@@ -348,7 +382,6 @@ double collision_pair_distance(CollisionMonitorState& m, int p, const JointVecto
 CollisionOutcome collision_limit_frame(void* context, const hal_input_frame& in, hal_output_frame& out,
                                        CollisionFinding* finding) {
   CollisionMonitorState& m = *static_cast<CollisionMonitorState*>(context);
-  const double margin = m.settings.margin_m, hard = m.settings.hard_limit_m;
   JointVector measured[kCollisionArms], commanded[kCollisionArms];
   bool moving[kCollisionArms];
   for (int a = 0; a < kCollisionArms; ++a) {
@@ -363,41 +396,46 @@ CollisionOutcome collision_limit_frame(void* context, const hal_input_frame& in,
       commanded[a][i] = moving[a] ? arm_out.position[i] : arm_in.position[i];
     }
   }
-  if (collision_all_clear(m, commanded, margin, nullptr)) return CollisionOutcome::kClear;
+  place_capsules(m, commanded);
+  if (all_clear_of(m, Limit::kMargin)) return CollisionOutcome::kClear;
 
-  // Under the margin at q_c: which pair, how far (for the fault), then the largest safe s.
-  double d_commanded = 0.0;
-  const int worst = nearest_pair_under(m, margin, &d_commanded);
+  // Under its margin at q_c: which pair, how far (for the fault), then the largest safe s.
+  double d_commanded = 0.0, margin_commanded = 0.0;
+  const int worst = nearest_pair_under_its(m, Limit::kMargin, &d_commanded, &margin_commanded);
   double s = 0.0;
   JointVector q[kCollisionArms];
-  if (collision_all_clear(m, measured, margin, nullptr)) {
+  place_capsules(m, measured);
+  if (all_clear_of(m, Limit::kMargin)) {
     double lo = 0.0, hi = 1.0;  // clear at lo, not at hi
     for (int step = 0; step < kCollisionScaleSteps; ++step) {
       const double mid = 0.5 * (lo + hi);
       blend(measured, commanded, mid, q);
-      if (collision_all_clear(m, q, margin, nullptr)) lo = mid;
+      place_capsules(m, q);
+      if (all_clear_of(m, Limit::kMargin)) lo = mid;
       else hi = mid;
     }
     s = lo;
   } else {
-    // Already inside the margin: the command may go on if no pair under the margin at q_c is
+    // Already inside a margin: the command may go on if no pair under its margin at q_c is
     // closer there than at q_m.
     double after[kMaxCollisionPairs];
     place_capsules(m, commanded);
     for (int i = 0; i < m.pair_count; ++i) {
-      after[i] = pair_within(m, m.pair[i], margin) ? pair_distance(m, m.pair[i], margin) : INFINITY;
+      const double t = limit_of(m, m.pair[i], Limit::kMargin);
+      after[i] = pair_within(m, m.pair[i], t) ? pair_distance(m, m.pair[i], t) : INFINITY;
     }
     place_capsules(m, measured);
     bool closer = false;
     for (int i = 0; i < m.pair_count && !closer; ++i) {
-      closer = after[i] < margin && after[i] < pair_distance(m, m.pair[i], margin) - kCollisionDistanceResolution;
+      const double t = limit_of(m, m.pair[i], Limit::kMargin);
+      closer = after[i] < t && after[i] < pair_distance(m, m.pair[i], t) - kCollisionDistanceResolution;
     }
     s = closer ? 0.0 : 1.0;
   }
   blend(measured, commanded, s, q);
   place_capsules(m, q);
-  double d_out = 0.0;
-  const int under_hard = nearest_pair_under(m, hard, &d_out);
+  double d_out = 0.0, hard = 0.0;
+  const int under_hard = nearest_pair_under_its(m, Limit::kHard, &d_out, &hard);
   if (under_hard >= 0) {
     fill_finding(finding, CollisionOutcome::kRefused, m.pair[under_hard], d_out, hard);
     return CollisionOutcome::kRefused;
@@ -410,7 +448,7 @@ CollisionOutcome collision_limit_frame(void* context, const hal_input_frame& in,
       arm_out.velocity[i] *= s;
     }
   }
-  fill_finding(finding, CollisionOutcome::kScaled, m.pair[worst < 0 ? 0 : worst], d_commanded, margin);
+  fill_finding(finding, CollisionOutcome::kScaled, m.pair[worst < 0 ? 0 : worst], d_commanded, margin_commanded);
   return CollisionOutcome::kScaled;
 }
 

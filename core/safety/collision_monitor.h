@@ -40,6 +40,14 @@
 //   - the configuration going out (after scaling) with a pair under the hard limit
 //                                                                     -> kRefused: the
 //     safety stage sends the safe state (every arm off), a controller fault that latches.
+// The hand-over. Taking the needle from the other instrument brings the PSMs' wrists and jaws
+// within millimetres of each other (the study's grasps: 1.5 to 2 mm of capsule clearance at best),
+// so while the controller says a hand-over is under way (collision_set_handover: its own state,
+// from the end of the insertion to the end of the extraction, core/assist) the PSM1-PSM2 pairs of
+// with a part in kHandoverParts (a wrist or a jaw against anything of the other PSM: a jaw that
+// reaches round the other instrument passes its shaft too) use handover_margin_m and
+// handover_hard_limit_m instead; the shafts against each other and every region keep the margin
+// and the hard limit. Outside a hand-over every pair uses those.
 // Both outcomes other than clear are faults: the finding names the pair ("PSM1 shaft / PSM2
 // jaws") and gives its distance at the configuration that was checked (q_c for a scaling, the
 // outgoing one for a refusal); the assist publishes them as AssistFault kAssistFaultCollision
@@ -63,6 +71,8 @@ constexpr int kCollisionArms = 2;  // PSM1, PSM2
 constexpr int kMaxCollisionPairs = kMaxCapsules * kMaxCapsules + kCollisionArms * kMaxCapsules * kMaxCollisionRegions;
 constexpr int kCollisionScaleSteps = 12;              // s to 1/4096 of the tick's step
 constexpr double kCollisionDistanceResolution = 1e-7;  // m, of a published distance
+// The <collision> names of the parts that meet in a hand-over (either of a PSM1-PSM2 pair).
+constexpr const char* kHandoverParts = "wrist,jaws";
 
 enum class CollisionRegionKind : int32_t { kHalfSpace = 0, kBox = 1 };
 
@@ -90,6 +100,8 @@ struct CollisionSettings {
   bool enabled = false;         // as /safety/collision/enabled (docs/ARCHITECTURE.md "Collision monitor")
   double margin_m = 0.003;      // a command is scaled to stop here
   double hard_limit_m = 0.001;  // under it: the safe state
+  double handover_margin_m = 0.001;      // the kHandoverParts pairs in a hand-over (<= margin_m)
+  double handover_hard_limit_m = 0.0;  // and their hard limit (<= handover_margin_m)
   int region_count = 0;
   CollisionRegionSettings region[kMaxCollisionRegions];
 };
@@ -111,6 +123,7 @@ struct CollisionPair {
   int arm_a = 0, capsule_a = 0;  // arm index 0/1 (PSM1/PSM2) and capsule index in its model
   int arm_b = -1, capsule_b = -1;  // the other PSM's part, or -1 with region >= 0
   int region = -1;
+  bool handover = false;  // PSM1-PSM2, a part in kHandoverParts
   char name[kCollisionPairNameLength] = {};
 };
 
@@ -129,13 +142,15 @@ struct CollisionMonitorState {
   double piece_bound_radius[kMaxCollisionRegions][kMaxRegionPieces] = {};
   int pair_count = 0;
   CollisionPair pair[kMaxCollisionPairs];
+  bool handover = false;  // collision_set_handover: the hand-over pairs use the hand-over limits
   WorldCapsule capsule[kCollisionArms][kMaxCapsules];  // scratch: the capsules of the last evaluation
   uint64_t narrow_phase_tests = 0;  // libccd calls so far (the bench checks that they ran)
 };
 
 // Start-up: the pairs of the two PSMs' models (arm set order PSM1, PSM2), their mounts and the
 // settings. false with *error when a region names a part that neither PSM has, the hard limit is
-// above the margin, or a PSM has no <collision>.
+// above the margin (or the hand-over's above its margin, or that above the margin), or a PSM has
+// no <collision>.
 bool collision_monitor_init(CollisionMonitorState& monitor, const RobotModel& psm1, const Pose& psm1_base,
                             const RobotModel& psm2, const Pose& psm2_base, const CollisionSettings& settings,
                             std::string* error);
@@ -144,6 +159,15 @@ bool collision_monitor_init(CollisionMonitorState& monitor, const RobotModel& ps
 // centres the opening of every box region that has one on `center` (world; only its position
 // across the box's z axis counts). Until the first call such a region is its whole box.
 void collision_set_opening(CollisionMonitorState& monitor, const Vec3& center);
+
+// Every tick before the safety stage: whether the controller is in a hand-over (its own state:
+// the assist's assist_handover_phase). Until the first call, not.
+void collision_set_handover(CollisionMonitorState& monitor, bool handover);
+
+// The margin and the hard limit pair `p` is held to now (the hand-over's for a hand-over pair
+// during one).
+double collision_pair_margin(const CollisionMonitorState& monitor, int p);
+double collision_pair_hard_limit(const CollisionMonitorState& monitor, int p);
 
 // The hook for CommandLimits::collision (context = the state); nothing when not enabled.
 CollisionMonitor collision_monitor_hook(CollisionMonitorState& monitor);

@@ -125,6 +125,24 @@ struct Rig {
   }
 
   double commanded(int a, int i) const { return out.arm[HAL_ARM_PSM1 + a].position[i]; }
+
+  // As arms_distance, over the pairs a hand-over relieves (a wrist or a jaw on either side:
+  // kHandoverParts) or over the others (shaft against shaft).
+  double arms_distance_of(const double* q1, const double* q2, bool handover_pairs) {
+    double least = INFINITY;
+    for (int i = 0; i < psm.capsule_count; ++i) {
+      for (int j = 0; j < psm.capsule_count; ++j) {
+        const bool relieved = std::string(psm.capsule[i].name) != "shaft" || std::string(psm.capsule[j].name) != "shaft";
+        if (relieved != handover_pairs) continue;
+        Vec3 a0, a1, b0, b1;
+        double ra, rb;
+        capsule(0, q1, i, &a0, &a1, &ra);
+        capsule(1, q2, j, &b0, &b1, &rb);
+        least = std::min(least, segment_distance(a0, a1, b0, b1) - ra - rb);
+      }
+    }
+    return least;
+  }
 };
 
 CollisionSettings arms_only() {
@@ -199,6 +217,64 @@ TEST(CollisionMonitor, ScriptedApproachStopsAtTheMargin) {
   char text[256];
   describe_safety_report(last, text, sizeof text);
   EXPECT_NE(std::string(text).find(last.collision.pair), std::string::npos) << text;
+}
+
+// The same approach while the controller says a hand-over is under way: the wrist and jaw pairs
+// are held to the hand-over margin (1 mm), the shafts to the margin (3 mm); the approach goes on
+// past the margin until the first of them reaches its own.
+TEST(CollisionMonitor, InAHandOverTheWristsAndJawsStopAtTheHandOverMargin) {
+  CollisionSettings settings = arms_only();
+  settings.handover_margin_m = 0.001;
+  settings.handover_hard_limit_m = 0.0;
+  Rig rig(settings);
+  collision_set_handover(rig.monitor, true);
+  double q1[7] = {-0.55, 0, 0.16, 0, 0, 0, 0}, q2[7] = {0.55, 0, 0.16, 0, 0, 0, 0};
+  SafetyReport last;
+  int scaled = 0;
+  for (int tick = 0; tick < 400; ++tick) {
+    double c1[7], c2[7];
+    std::copy(q1, q1 + 7, c1);
+    std::copy(q2, q2 + 7, c2);
+    c1[0] -= 0.001;
+    c2[0] += 0.001;
+    rig.frame(q1, q2, c1, c2);
+    const SafetyReport r = command_safety_check(rig.limits, rig.in, rig.out);
+    ASSERT_FALSE(r.refused()) << "tick " << tick;
+    if (r.findings & kSafetyScaledCollision) {
+      ++scaled;
+      last = r;
+    }
+    for (int i = 0; i < 7; ++i) {
+      q1[i] = rig.commanded(0, i);
+      q2[i] = rig.commanded(1, i);
+    }
+    ASSERT_GE(rig.arms_distance_of(q1, q2, true), settings.handover_margin_m - 1e-6) << "tick " << tick;
+    ASSERT_GE(rig.arms_distance_of(q1, q2, false), settings.margin_m - 1e-6) << "tick " << tick;
+  }
+  ASSERT_GT(scaled, 100);
+  const double relieved = rig.arms_distance_of(q1, q2, true), shafts = rig.arms_distance_of(q1, q2, false);
+  // Closer than the margin allows outside a hand-over, and stopped at one of the two limits.
+  EXPECT_LT(relieved, settings.margin_m - 1e-3);
+  EXPECT_TRUE(relieved < settings.handover_margin_m + 1e-4 || shafts < settings.margin_m + 1e-4)
+      << relieved * 1e3 << " mm, shafts " << shafts * 1e3 << " mm";
+  EXPECT_EQ(last.collision.outcome, CollisionOutcome::kScaled);
+  const bool shaft_pair = std::string(last.collision.pair).find("wrist") == std::string::npos &&
+                          std::string(last.collision.pair).find("jaws") == std::string::npos;
+  EXPECT_DOUBLE_EQ(last.collision.threshold_m, shaft_pair ? settings.margin_m : settings.handover_margin_m)
+      << last.collision.pair;
+  // The hand-over over: the same configuration is inside the margin again, and only moving apart
+  // may go on.
+  collision_set_handover(rig.monitor, false);
+  double c1[7], c2[7];
+  std::copy(q1, q1 + 7, c1);
+  std::copy(q2, q2 + 7, c2);
+  c1[0] -= 0.001;
+  c2[0] += 0.001;
+  rig.frame(q1, q2, c1, c2);
+  const SafetyReport after = command_safety_check(rig.limits, rig.in, rig.out);
+  EXPECT_TRUE(after.findings & kSafetyScaledCollision);
+  EXPECT_DOUBLE_EQ(rig.commanded(0, 0), q1[0]);  // held
+  EXPECT_DOUBLE_EQ(after.collision.threshold_m, settings.margin_m);
 }
 
 // Moving apart from inside the margin is allowed; moving closer is held at the measurement.
