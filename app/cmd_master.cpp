@@ -66,6 +66,7 @@ int master_command(int argc, char** argv) {
   ms.stiffness = assist.stiffness;
   ms.bounds = safety::bounds_settings_from(config.safety);
   ms.joint_limit_margin_rad = config.safety.joint_limit_margin_rad;
+  ms.plausibility = assist.plausibility;
   static msgs::Keyring keyring;
   bool keys_ok = true;
   ms.keyring = load_process_keyring("master", config, &keyring, &keys_ok);

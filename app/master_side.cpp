@@ -174,6 +174,7 @@ bool master_tick(void* context, const hal_input_frame& in, hal_output_frame& out
   for (int a = 2; a < HAL_ARM_COUNT; ++a) disable(in.arm[a], out.arm[a]);
 
   // The safety stage of assist_tick on this side's frame: a refusal is the controller fault.
+  s.limits.plausibility = &s.plausibility;
   s.safety = run_safety_stage(s.limits, true, in, out);
   if (s.safety.refused()) {
     s.controller_fault = true;
@@ -234,6 +235,9 @@ bool master_side_init(MasterSide& s, ArmSet* arms, const MasterSideSettings& set
   s.bounds.hand_force_max = settings.bounds.hand_force_max_N;
   s.bounds.hand_torque_max = settings.bounds.hand_torque_max_N_m;
   s.limits = CommandLimits{};  // the PSMs are not this side's: no limits, their arms stay disabled
+  s.plausibility = PlausibilityCheck{};
+  s.plausibility.enabled = settings.plausibility.enabled;
+  s.plausibility.dt = settings.dt;
   s.controller_fault = false;
   s.safety = SafetyReport{};
   s.safety_clamps = 0;
@@ -261,6 +265,8 @@ bool master_side_init(MasterSide& s, ArmSet* arms, const MasterSideSettings& set
     s.refusal[m] = safety::JointGuardVerdict{};
     s.refused_ticks[m] = s.refusals[m] = 0;
     s.limits.arm[m] = arm_command_limits(arms->model[m]);
+    s.plausibility.arm[m] = arm_plausibility(arms->model[m], settings.plausibility);
+    s.plausibility.arm[m].skip_axis = HAL_MTM_GRIPPER_AXIS;  // sensed, never driven
     const Vec3& base = arms->base_in_world[m].p;
     const double base_position[3] = {base.x(), base.y(), base.z()};
     safety::arm_bounds_from(arms->model[m], arms->tip_frame[m], base_position, settings.bounds, &s.bounds.master[m]);

@@ -71,6 +71,7 @@ struct MasterSideSettings {
   StiffnessFilterParams stiffness;  // the assist's filter: K_p, k_min, k_max bound received commands
   safety::BoundsSettings bounds;    // /safety/... margins of the received bounds
   double joint_limit_margin_rad = 0.02;  // /safety/joint_limit_margin_rad
+  PlausibilitySettings plausibility;     // /safety/plausibility/...: the safety stage's check of the MTMs
   // Authentication (docs/security.md): null keyring: unsigned channels. Otherwise MTMx/state is
   // signed as kSenderMaster and MTMx/servo_cf must carry kSenderSlave's valid envelope.
   const msgs::Keyring* keyring = nullptr;
@@ -95,6 +96,7 @@ struct MasterSide {
   uint64_t refused_ticks[2] = {};
   uint64_t refusals[2] = {};      // times the guard started refusing (faults raised)
   CommandLimits limits;           // the safety stage's: the MTMs' URDF limits
+  PlausibilityCheck plausibility; // its plausibility check of the MTMs' efforts (limits.plausibility)
   SafetyReport safety;            // of this tick's frame
   uint64_t safety_clamps = 0;     // ticks whose frame the safety stage clamped
   bool controller_fault = false;  // latched: the safety stage refused a frame; only init clears it

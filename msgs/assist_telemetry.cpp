@@ -15,7 +15,14 @@ bool same_metrics(const PhaseMetrics& a, const PhaseMetrics& b) {
 
 // "axis fault, non-finite" for AssistFault bits (static text, no allocation); a collision names
 // its pair and distance instead, the bits are in the code.
-void assist_fault_text(uint32_t bits, bool fsm_fault, const CollisionFinding* collision, char* out, size_t size) {
+void assist_fault_text(uint32_t bits, bool fsm_fault, const CollisionFinding* collision,
+                       const PlausibilityFinding* plausibility, char* out, size_t size) {
+  if ((bits & kAssistFaultImplausible) && plausibility && plausibility->quantity != PlausibilityQuantity::kNone) {
+    char why[128];
+    describe_plausibility(*plausibility, why, sizeof why);
+    if (std::snprintf(out, size, "implausible %s: safe state", why) < 0) out[0] = '\0';
+    return;
+  }
   if ((bits & kAssistFaultCollision) && collision && collision->outcome != CollisionOutcome::kClear) {
     const bool refused = collision->outcome == CollisionOutcome::kRefused;
     // Cut at `size` (fault_t's text): the pair's name comes first.
@@ -31,11 +38,14 @@ void assist_fault_text(uint32_t bits, bool fsm_fault, const CollisionFinding* co
                                                       : "left its fault state");
     return;
   }
-  std::snprintf(out, size, "assist fault:%s%s%s%s%s%s", bits & kAssistFaultAxis ? " axis fault" : "",
+  // Cut at `size` when every bit is set (the bits are in the code).
+  if (std::snprintf(out, size, "assist fault:%s%s%s%s%s%s%s", bits & kAssistFaultAxis ? " axis fault" : "",
                 bits & kAssistFaultNonFinite ? " non-finite value" : "", bits & kAssistFaultArmMissing ? " arm missing" : "",
                 bits & kAssistFaultHal ? " HAL fault" : "",
                 bits & kAssistFaultCommandRefused ? " command refused" : "",
-                bits & kAssistFaultCollision ? " collision" : "");
+                bits & kAssistFaultCollision ? " collision" : "", bits & kAssistFaultImplausible ? " implausible" : "") < 0) {
+    out[0] = '\0';
+  }
 }
 
 }  // namespace
@@ -112,10 +122,11 @@ void AssistTelemetry::fill_arms(Snapshot& s, const ArmSet& arms, const ArmReadin
 }
 
 void AssistTelemetry::watch_faults(Snapshot* s, uint32_t assist_faults, bool fsm_fault, uint32_t loop_faults,
-                                   uint32_t hal_faults, bool* any, const CollisionFinding* collision) {
+                                   uint32_t hal_faults, bool* any, const CollisionFinding* collision,
+                                   const PlausibilityFinding* plausibility) {
   char text[97];
   if (assist_faults != last_assist_faults_ || fsm_fault != last_fsm_fault_) {
-    assist_fault_text(assist_faults, fsm_fault, collision, text, sizeof text);
+    assist_fault_text(assist_faults, fsm_fault, collision, plausibility, text, sizeof text);
     if (s) add_fault(*s, SUTURE_MSGS_FAULT_T_SOURCE_ASSIST, static_cast<int32_t>(assist_faults), -1, fsm_fault, text);
     last_assist_faults_ = assist_faults;
     last_fsm_fault_ = fsm_fault;
@@ -167,7 +178,7 @@ void AssistTelemetry::on_assist_tick(const AssistController& c, const hal_input_
   if (!due && !new_stitch && !new_metrics[0] && !new_metrics[1] && !faults_changed) return;
   Snapshot* s = begin();
   bool any = false;
-  watch_faults(s, c.status.faults, fsm_fault, loop_faults, hal_faults, &any, &c.status.collision);
+  watch_faults(s, c.status.faults, fsm_fault, loop_faults, hal_faults, &any, &c.status.collision, &c.status.plausibility);
   // Events are remembered as published even when the ring was full: the drop is counted, and
   // publishing the same event again later would report a change that did not happen.
   if (new_stitch) {

@@ -96,7 +96,7 @@ class AssistTelemetry {
   void fill_arms(Snapshot& s, const ArmSet& arms, const ArmReading* reading, const hal_input_frame& in);
   void watch_faults(Snapshot* s, uint32_t assist_faults, bool fsm_fault, uint32_t loop_faults, uint32_t hal_faults,
                     bool* any,
-                    const CollisionFinding* collision = nullptr);
+                    const CollisionFinding* collision = nullptr, const PlausibilityFinding* plausibility = nullptr);
 
   AssistTelemetrySettings settings_;
   Publisher<suture_msgs_master_state_t> master_state_[2];

@@ -102,6 +102,19 @@ bool assist_settings_from(const Config& config, AssistSettings* s, std::string* 
   s->observer_gain = a.observer_gain_per_s;
   s->paradigms.supervised.law.velocity_max = a.supervised_velocity_per_s;
   s->paradigms.supervised.law.acceleration_max = a.supervised_acceleration_per_s2;
+  s->plausibility = plausibility_settings_from(config.safety.plausibility);
+  const PlausibilitySettings& p = s->plausibility;
+  for (int k = 0; k < 3; ++k) {
+    if (!(p.workspace_min[k] < p.workspace_max[k])) {
+      *error = std::string(config.source_file) + ": /safety/plausibility/workspace_min_m[" + std::to_string(k) +
+               "]: not below /safety/plausibility/workspace_max_m[" + std::to_string(k) + "]";
+      return false;
+    }
+  }
+  if (!(p.depth_min_m < p.depth_max_m)) {
+    *error = std::string(config.source_file) + ": /safety/plausibility/rcm_min_depth_m: not below /safety/plausibility/rcm_max_depth_m";
+    return false;
+  }
   return collision_settings_from(config, &s->collision, error);
 }
 

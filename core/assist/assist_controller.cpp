@@ -323,7 +323,11 @@ bool assist_init(AssistController& c, ArmSet* arms, const AssistSettings& settin
     e.wrench_damping = settings.wrench_damping;
     e.dt = dt;
     c.limits.arm[a] = arm_command_limits(arms->model[a]);
+    c.plausibility.arm[a] = arm_plausibility(arms->model[a], settings.plausibility);
+    if (a < kPairCount) c.plausibility.arm[a].skip_axis = HAL_MTM_GRIPPER_AXIS;  // sensed, never driven
   }
+  c.plausibility.enabled = settings.plausibility.enabled;
+  c.plausibility.dt = dt;
   c.limits.collision = CollisionMonitor{};
   if (!collision_monitor_init(c.collision, arms->model[HAL_ARM_PSM1], arms->base_in_world[HAL_ARM_PSM1],
                               arms->model[HAL_ARM_PSM2], arms->base_in_world[HAL_ARM_PSM2], settings.collision, error)) {
@@ -365,6 +369,12 @@ bool assist_init(AssistController& c, ArmSet* arms, const AssistSettings& settin
       *error = std::string(arm_name(s)) + ": slave IK: the model is not a PSM with an insertion joint";
       return false;
     }
+    add_tool_limits(c.plausibility.arm[s], arms->tip_frame[s], arms->base_in_world[s], c.ik[pair].params.insertion_joint,
+                    c.ik[pair].shaft_offset, settings.plausibility);
+    // The tool's joints (roll, wrist, jaw) are stepped to their velocity limit by the IK and the
+    // jaw's rate limit by design (the study: up to 2210 rad/s^2), and move the tip by the wrist's
+    // 9 mm at most: their velocity is checked, and the tip's workspace, not their acceleration.
+    for (int i = kPlausibilityArmJoints; i < c.plausibility.arm[s].dof; ++i) c.plausibility.arm[s].acceleration_max[i] = 0.0;
     if (settings.ik.enforce_rcm_depth) {  // the safety stage's remote-centre floor is the IK's q2_min
       c.limits.arm[s].insertion_joint = c.ik[pair].params.insertion_joint;
       c.limits.arm[s].insertion_min = c.ik[pair].insertion_min;
@@ -546,7 +556,13 @@ void check_commands(AssistController& c, const hal_input_frame& in, hal_output_f
   if (c.limits.collision.limit_frame && c.tick.readable) collision_set_opening(c.collision, assist_phantom_opening_center(c));
   // The monitor's state is this controller's own, also in a copy of it (the benchmark's replays).
   if (c.limits.collision.limit_frame) c.limits.collision.context = &c.collision;
+  c.limits.plausibility = &c.plausibility;
   t.safety = run_safety_stage(c.limits, t.commands_finite, in, out);
+  if (t.safety.findings & kSafetyRefusedImplausible) {
+    t.faults |= kAssistFaultImplausible;
+    c.status.plausibility = t.safety.plausibility;
+    ++c.status.plausibility_refusals;
+  }
   if (t.safety.findings & (kSafetyRefusedCollision | kSafetyScaledCollision)) t.faults |= kAssistFaultCollision;
   c.status.collision = t.safety.collision;
   if (t.safety.refused()) {

@@ -72,6 +72,7 @@ struct AssistSettings {
   double wrench_damping = 1e-3;    // lambda of the damped J^-T
   double success_tolerance_m = 0.002;
   CollisionSettings collision = default_collision_settings();  // the safety stage's (PSM1 and PSM2)
+  PlausibilitySettings plausibility;  // the safety stage's plausibility check (/safety/plausibility/...)
 };
 
 struct AssistStatus {
@@ -98,6 +99,8 @@ struct AssistStatus {
   int regrasps = 0;                      // PSM2's regrasps in this stitch's extraction
   double extraction_drawn = 0.0;         // rad the grasps before the current one drew the needle
   CollisionFinding collision;            // the collision monitor's finding of this tick (kAssistFaultCollision)
+  PlausibilityFinding plausibility;      // the plausibility check's refusal (kSafetyRefusedImplausible), if any
+  uint64_t plausibility_refusals = 0;    // frames it refused since assist_init (a refusal latches: 0 or 1)
 };
 
 enum AssistFault : uint32_t {
@@ -109,6 +112,9 @@ enum AssistFault : uint32_t {
   // The collision monitor scaled the PSMs' commands to its margin (alone), or refused them under
   // its hard limit (with kAssistFaultCommandRefused); AssistStatus::collision names the pair.
   kAssistFaultCollision = 1u << 5,
+  // The plausibility check refused the commands (with kAssistFaultCommandRefused): a predicted
+  // motion past its limit; AssistStatus::plausibility names the arm, joint or axis, value and limit.
+  kAssistFaultImplausible = 1u << 6,
 };
 
 // The HAL faults that stop the robot (amplifiers off). HAL_FAULT_PROTOCOL is not one: a malformed
@@ -176,6 +182,7 @@ struct AssistController {
   bool shutting_jaw[kPairCount] = {};      // a regrasp's closure: the jaw goes on shut
 
   CommandLimits limits;                    // the safety stage's
+  PlausibilityCheck plausibility;          // its plausibility check (limits.plausibility points here)
   CollisionMonitorState collision;         // installed in limits.collision
   bool controller_fault = false;           // latched: a refused command; only assist_init clears it
   AssistTick tick;

@@ -217,6 +217,18 @@ struct CollisionConfig {
   CollisionPhantomConfig phantom;
 };
 
+// The safety stage's plausibility check (core/safety/plausibility.h, docs/security.md
+// "Plausibility check"): the predicted next tick of every commanded arm against these.
+struct PlausibilityConfig {
+  bool enabled = true;
+  double velocity_factor = 1.0;          // x the URDF velocity limit
+  double velocity_rise_time_s = 0.005;   // acceleration limit = velocity limit / this
+  double workspace_min_m[3] = {-0.25, -0.25, -0.15};  // the PSMs' tool tips, world
+  double workspace_max_m[3] = {0.25, 0.25, 0.0};
+  double rcm_min_depth_m = 0.045;        // the shaft end beyond the remote centre
+  double rcm_max_depth_m = 0.2;
+};
+
 // Physical bounds of received messages and the master's joint-limit guard (core/safety/,
 // docs/lcm.md "Physical bounds").
 struct SafetyConfig {
@@ -228,6 +240,7 @@ struct SafetyConfig {
   double hand_torque_max_N_m = 20.0;         // |t| of a received hand wrench
   double joint_limit_margin_rad = 0.02;      // suture master: a joint this close to a limit is at it
   CollisionConfig collision;                 // the collision monitor (core/safety/collision_monitor.h)
+  PlausibilityConfig plausibility;           // the plausibility check (core/safety/plausibility.h)
 };
 
 struct RealtimeConfig {

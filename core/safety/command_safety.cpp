@@ -118,11 +118,22 @@ SafetyReport command_safety_check(const CommandLimits& limits, const hal_input_f
       !limits.collision.frame_is_clear(limits.collision.context, in, out)) {
     note(report, kSafetyRefusedCollision, -1, -1);
   }
+  if (!report.refused() && limits.plausibility &&
+      !check_plausibility(*limits.plausibility, in, out, &report.plausibility)) {
+    note(report, kSafetyRefusedImplausible, report.plausibility.arm, report.plausibility.axis);
+  }
   if (report.refused()) fill_safe_output(in, out);
   return report;
 }
 
 void describe_safety_report(const SafetyReport& r, char* text, int size) {
+  if (r.findings & kSafetyRefusedImplausible) {
+    char why[160];
+    describe_plausibility(r.plausibility, why, sizeof why);
+    // The arm and axis are in `why`; the fault_t text holds 96 characters.
+    std::snprintf(text, static_cast<size_t>(size), "implausible %s: frame refused", why);
+    return;
+  }
   const char* what = (r.findings & kSafetyRefusedNonFinite)   ? "non-finite command: frame refused"
                      : (r.findings & kSafetyRefusedCollision) ? "collision monitor: frame refused"
                      : (r.findings & kSafetyScaledCollision)  ? "collision monitor: commands scaled to the margin"

@@ -9,6 +9,8 @@
 //   velocity beyond the URDF velocity limit                        -> clamped to the limit
 //   position set-point outside the joint range                     -> clamped to the range
 //   insertion set-point shallower than the remote-centre floor     -> raised to the floor
+//   the plausibility check (last): a predicted velocity, acceleration, tool-tip workspace or
+//   remote-centre depth past its limit (core/safety/plausibility.h) -> refused
 //
 // A refused frame is replaced by the safe state (every arm disabled, amplifiers off); the caller
 // decides what the refusal means (the assisted tick: a controller fault, docs/ARCHITECTURE.md
@@ -25,6 +27,7 @@
 #include <cstdint>
 
 #include "core/model/model.h"
+#include "core/safety/plausibility.h"
 #include "hal/hal.h"
 
 namespace suture {
@@ -72,6 +75,8 @@ struct CollisionMonitor {
 struct CommandLimits {
   ArmCommandLimits arm[HAL_ARM_COUNT];
   CollisionMonitor collision;
+  // The plausibility check (core/safety/plausibility.h), last, on what would go out; nullptr: none.
+  PlausibilityCheck* plausibility = nullptr;
 };
 
 enum SafetyFinding : uint32_t {
@@ -82,14 +87,16 @@ enum SafetyFinding : uint32_t {
   kSafetyClampedPosition = 1u << 4,
   kSafetyClampedDepth = 1u << 5,      // an insertion set-point raised to the remote-centre floor
   kSafetyScaledCollision = 1u << 6,   // the collision monitor scaled the PSMs' commands to its margin
+  kSafetyRefusedImplausible = 1u << 7,  // the plausibility check refused the frame (a predicted motion past a limit)
 };
-constexpr uint32_t kSafetyRefusals = kSafetyRefusedNonFinite | kSafetyRefusedCollision;
+constexpr uint32_t kSafetyRefusals = kSafetyRefusedNonFinite | kSafetyRefusedCollision | kSafetyRefusedImplausible;
 
 struct SafetyReport {
   uint32_t findings = 0;   // SafetyFinding bits of this frame
   int arm = -1;            // the first arm with a finding (hal_arm), -1 none
   int axis = -1;           // its axis, -1 for a whole-frame refusal
   CollisionFinding collision;  // the collision monitor's (limit_frame), when it scaled or refused
+  PlausibilityFinding plausibility;  // the plausibility check's, when it refused
   bool refused() const { return (findings & kSafetyRefusals) != 0; }
 };
 

@@ -120,6 +120,11 @@ TEST(AssistOnSim, SupervisedInsertionDrivesTheSimulatedNeedleAlongThePlannedCirc
   EXPECT_EQ(m.samples, static_cast<uint32_t>(std::lround(m.time_s * 1000.0)));
   EXPECT_LT(m.path_max_m, 1e-3);
   EXPECT_EQ(rig.loop.faults(), 0u);
+  // The counted ticks ran the safety stage's plausibility check (issue 17) on both PSMs and MTMs.
+  EXPECT_TRUE(rig.assist.plausibility.enabled);
+  EXPECT_EQ(rig.assist.plausibility.reference_mode[HAL_ARM_PSM1], HAL_MODE_POSITION);
+  EXPECT_EQ(rig.assist.plausibility.reference_mode[HAL_ARM_MTMR], HAL_MODE_EFFORT);
+  EXPECT_EQ(rig.assist.status.plausibility_refusals, 0u);
   if (test_support::allocation_counting_active()) {
     EXPECT_EQ(allocations, 0u);
   }

@@ -146,6 +146,11 @@ TEST(LcmSides, TicksAllocateNothingAndAWithheldMasterEndsInTheHold) {
     s.slave_loop.step();
     slave_allocations += scope.allocations();
   }
+  // Both sides' safety stages ran the plausibility check in the counted ticks (issue 17).
+  EXPECT_TRUE(s.master.plausibility.enabled);
+  EXPECT_EQ(s.master.plausibility.reference_mode[HAL_ARM_MTMR], HAL_MODE_EFFORT);
+  EXPECT_TRUE(s.assist.plausibility.enabled);
+  EXPECT_EQ(s.assist.status.plausibility_refusals, 0u);
   if (test_support::allocation_counting_active()) {
     EXPECT_EQ(master_allocations, 0u);
     EXPECT_EQ(slave_allocations, 0u);
