@@ -476,6 +476,11 @@ int study_command(int argc, char** argv) {
   info.completion = completion;
   info.sim_time_s = sim_time;
   info.wall_s = wall;
+  int refused_trials = 0;
+  for (const TrialResult& t : trials) {
+    info.plausibility_refusals += t.plausibility_refusals;
+    refused_trials += t.plausibility_refusals > 0;
+  }
   if (!write_results_json(json_path, trials, info, &error)) {
     std::fprintf(stderr, "suture study: %s\n", error.c_str());
     return 1;
@@ -484,6 +489,8 @@ int study_command(int argc, char** argv) {
   print_summary_table(stdout, summary, completion);
   std::printf("\n%zu trials, %.1f s simulated in %.2f s of wall time on %d thread%s (%.0fx real time)\n", trials.size(),
               sim_time, wall, run.jobs, run.jobs == 1 ? "" : "s", wall > 0 ? sim_time / wall : 0.0);
+  std::printf("plausibility check: %llu refusals in %d of %zu trials\n",
+              static_cast<unsigned long long>(info.plausibility_refusals), refused_trials, trials.size());
   std::printf("results: %s\ntrials:  %s\n", json_path.c_str(), csv_path.c_str());
   if (options.log) {
     std::printf("log:     %s (%llu messages)\n", run.log_path.c_str(), static_cast<unsigned long long>(log_events));

@@ -16,7 +16,7 @@ namespace {
 // records stop being the one source of truth: merged shards would lose it. This trips when the
 // size changes; update the columns, the round-trip test (test_study_records) and this number.
 #if defined(__x86_64__) && defined(__GLIBCXX__)
-static_assert(sizeof(PhaseOutcome) == 312 && sizeof(TrialResult) == 808,
+static_assert(sizeof(PhaseOutcome) == 312 && sizeof(TrialResult) == 848,
               "TrialResult changed: give every new field a column in visit_columns (study_records.cpp)");
 #endif
 
@@ -104,6 +104,8 @@ void visit_columns(Trial& t, Columns& c) {
   c.exact("entry_error_m", t.entry_error_m);
   c.exact("exit_error_m", t.exit_error_m);
   c.exact("ticks", t.ticks);
+  c.exact("plausibility_refusals", t.plausibility_refusals);
+  c.exact("plausibility_refusal", t.plausibility_refusal);
   visit_phase_columns("insertion", t.insertion, c);
   visit_phase_columns("extraction", t.extraction, c);
 }

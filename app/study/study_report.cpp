@@ -150,6 +150,7 @@ bool write_results_json(const std::string& path, const std::vector<TrialResult>&
   j["seed"] = info.seed;
   j["simulated_time_s"] = info.sim_time_s;
   j["wall_time_s"] = info.wall_s;
+  j["plausibility_refusals"] = info.plausibility_refusals;
   j["speed_x_realtime"] = info.wall_s > 0 ? info.sim_time_s / info.wall_s : 0.0;
   return write_text_file(path, j.dump(2) + "\n", error);
 }

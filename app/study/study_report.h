@@ -29,6 +29,7 @@ struct StudyInfo {
   StudyCompletion completion;
   double sim_time_s = 0.0;
   double wall_s = 0.0;
+  uint64_t plausibility_refusals = 0;  // over every trial (TrialResult::plausibility_refusals)
 };
 
 // results.json: the statistics of `trials` (summarize()), their paired comparisons and claims,

@@ -102,6 +102,7 @@ bool select_by_touch(const StudySetup& setup, const sim::SubjectParams& subject,
   result->sim_time_s += s.now_s();
   result->ticks += s.ticks;
   result->faulted = result->faulted || s.faulted();
+  s.count_refusals(&result->plausibility_refusals, &result->plausibility_refusal);
   return true;
 }
 

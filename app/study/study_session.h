@@ -124,6 +124,15 @@ struct Session {
 
   double now_s() const { return sim->now_ns() * 1e-9; }
   bool faulted() const { return assist.fsm.state == FsmState::kFault || loop.faults() != 0; }
+  // This session's plausibility refusals into the trial's count and first text.
+  void count_refusals(uint64_t* count, std::string* first) const {
+    if (assist.status.plausibility_refusals > 0 && first->empty()) {
+      char text[160];
+      describe_plausibility(assist.status.plausibility, text, sizeof text);
+      *first = text;
+    }
+    *count += assist.status.plausibility_refusals;
+  }
 
   void tick() {
     loop.run(1);

@@ -91,6 +91,7 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
   s.run_to(surgeon.coag(true));
   if (!s.run_until([&] { return s.assist.fsm.state == FsmState::kInsertionActive; }, 1.0)) {
     result->failure = std::string("insertion did not start: ") + fsm_state_name(s.assist.fsm.state);
+    s.count_refusals(&result->plausibility_refusals, &result->plausibility_refusal);
     return true;
   }
   if (log) log->publish_event(result->subject, result->trial, paradigm, SUTURE_MSGS_STUDY_TRIAL_T_EVENT_INSERTION_START, false, 0.0, "");
@@ -127,8 +128,12 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
     result->exit_error_m = (needle.exit_point_world - tissue.extraction_mark_world).norm();
   }
   result->faulted = result->faulted || s.faulted();
+  s.count_refusals(&result->plausibility_refusals, &result->plausibility_refusal);
   if (result->failure.empty()) {
-    if (result->faulted) result->failure = "the controller faulted";
+    if (result->faulted) {
+      result->failure = "the controller faulted";
+      if (!result->plausibility_refusal.empty()) result->failure += ": implausible " + result->plausibility_refusal;
+    }
     else if (needle.tear_count > 0) result->failure = "the tissue tore";
     else if (!needle.passed_through) result->failure = "the needle was not pulled through";
     else if (result->entry_error_m > setup.success_tolerance_m) result->failure = "entered too far from the mark";

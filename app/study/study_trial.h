@@ -100,6 +100,11 @@ struct TrialResult {
   double exit_error_m = -1.0;
   bool success = false;
   bool faulted = false;
+  // Frames the safety stage's plausibility check refused in this trial's sessions (each refusal
+  // latches its session's controller: 0 in a normal stitch, test_study_plausibility asserts it),
+  // and the first one's text ("PSM1 joint 0: predicted acceleration ... beyond ...").
+  uint64_t plausibility_refusals = 0;
+  std::string plausibility_refusal;
   std::string failure;           // why it failed ("" on success)
   double sim_time_s = 0.0;       // simulated time of both sessions
   uint64_t ticks = 0;

@@ -140,6 +140,8 @@ TrialResult random_trial(std::mt19937_64& g) {
   t.failure = random_text(g);
   t.sim_time_s = random_double(g);
   t.ticks = g();
+  t.plausibility_refusals = g();
+  t.plausibility_refusal = random_text(g);
   return t;
 }
 
@@ -205,6 +207,8 @@ void expect_same(const TrialResult& a, const TrialResult& b) {
   EXPECT_EQ(a.failure, b.failure);
   EXPECT_SAME_DOUBLE(a.sim_time_s, b.sim_time_s);
   EXPECT_EQ(a.ticks, b.ticks);
+  EXPECT_EQ(a.plausibility_refusals, b.plausibility_refusals);
+  EXPECT_EQ(a.plausibility_refusal, b.plausibility_refusal);
 }
 
 std::vector<std::string> header_names(const std::string& path) {
