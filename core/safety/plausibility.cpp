@@ -220,13 +220,13 @@ void describe_plausibility(const PlausibilityFinding& f, char* text, int size) {
                     f.axis, f.predicted, prismatic ? "m/s^2" : "rad/s^2", f.limit);
       break;
     case PlausibilityQuantity::kWorkspace:
-      std::snprintf(text, static_cast<size_t>(size), "%s tool tip %c: predicted %.4f m beyond the workspace's %.4f m", arm,
-                    f.axis >= 0 && f.axis < 3 ? axis_name[f.axis] : '?', f.predicted, f.limit);
+      std::snprintf(text, static_cast<size_t>(size), "%s tool tip %c: predicted %.2f mm beyond the workspace's %.2f mm",
+                    arm, f.axis >= 0 && f.axis < 3 ? axis_name[f.axis] : '?', f.predicted * 1e3, f.limit * 1e3);
       break;
     case PlausibilityQuantity::kDepth:
       std::snprintf(text, static_cast<size_t>(size),
-                    "%s joint %d: predicted remote-centre depth %.4f m beyond the limit %.4f m", arm, f.axis, f.predicted,
-                    f.limit);
+                    "%s joint %d: predicted remote-centre depth %.2f mm beyond %.2f mm", arm, f.axis, f.predicted * 1e3,
+                    f.limit * 1e3);
       break;
     default:
       std::snprintf(text, static_cast<size_t>(size), "plausible");
