@@ -48,6 +48,7 @@ enum class Inject : uint8_t {
   // The controller itself (the same on every backend; run on the simulated one).
   kNonFiniteCommand,        // a paradigm computes NaN (its gains), the injection of test_lcm_sides
   kCollisionRefusal,        // a collision monitor in the safety stage's hook says no
+  kPlausibilityRefusal,     // the plausibility check's acceleration limits cut to 1e-9: any motion is past them
   // The FPGA emulator's boards (sim_hal/fpga_emulator).
   kFpgaFlipEncoder,
   kFpgaPotDisagreement,
@@ -122,6 +123,10 @@ const InjectionInfo kInjections[] = {
     {Inject::kCollisionRefusal, "collision monitor refusal",
      "a test monitor in the safety stage's CollisionMonitor hook refuses every frame", Backend::kSim,
      Recovery::kRestartLoop, 0, 2, nullptr},
+    {Inject::kPlausibilityRefusal, "plausibility refusal",
+     "the plausibility check on, its acceleration limits set to 1e-9 in the controller (any commanded motion is past them)",
+     Backend::kSim, Recovery::kRestartLoop, 0, 2, nullptr, state_bit(FsmState::kFault),
+     "in the fault state every arm is disabled: no command to predict"},
     {Inject::kFpgaFlipEncoder, "encoder jump", "FPGA emulator `flip_encoder` board 4 slot 1 (PSM1 axis 1), bit 14",
      Backend::kFpga, Recovery::kBicoagWhenCleared, 100, 2, nullptr},
     {Inject::kFpgaPotDisagreement, "encoder/potentiometer disagreement",
@@ -545,6 +550,7 @@ CellResult run_cell(const FaultType& fault, FsmState state) {
   }
 
   // Inject.
+  PlausibilityCheck saved_plausibility;  // kPlausibilityRefusal: the limits before, restored when its cause goes
   bool injected = true;
   const Inject kind = info.inject;
   const int64_t duration = lasts * kMs;
@@ -555,6 +561,12 @@ CellResult run_cell(const FaultType& fault, FsmState state) {
       set_paradigm_gains(rig->assist, NAN);
     } else if (kind == Inject::kCollisionRefusal) {
       rig->collision.refuse = true;
+    } else if (kind == Inject::kPlausibilityRefusal) {
+      saved_plausibility = rig->assist.plausibility;
+      rig->assist.plausibility.enabled = true;
+      for (ArmPlausibility& arm : rig->assist.plausibility.arm) {
+        for (double& a : arm.acceleration_max) a = a > 0.0 ? 1e-9 : 0.0;
+      }
     } else {
       injected = inject_sim(*rig, kind, rig->now_ns(), duration, &error);
     }
@@ -632,6 +644,7 @@ CellResult run_cell(const FaultType& fault, FsmState state) {
   }
   if (kind == Inject::kNonFiniteCommand) set_paradigm_gains(rig->assist, 0.0);  // the cause gone
   rig->collision.refuse = false;
+  if (kind == Inject::kPlausibilityRefusal) rig->assist.plausibility = saved_plausibility;  // the cause gone
   if (fault.backend == Backend::kFpga && lasts <= 0) static_cast<FpgaRig&>(*rig).emulator->clear_faults();
 
   if (bicoag_rule) {
