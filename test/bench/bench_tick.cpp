@@ -26,7 +26,8 @@
 // passes (filters preemption); parts as medians (no reference); allocations.
 // collision.psms_apart / .psms_close: the collision monitor of the safety stage alone, per call
 // (both PSMs), against its goal (3 us median, 6 us p99); collision.scaling: a call that scales
-// (no goal); see time_collision.
+// (no goal); see time_collision. plausibility.check.median / .p99: the plausibility check alone
+// per call, every paradigm's recorded frames (no goal; none refused); see time_plausibility.
 // Exit 1 if anything allocates in the replay or a run could not be set up.
 #include <time.h>
 
@@ -429,6 +430,45 @@ bool time_collision(const Recording& rec, std::vector<bench::Figure>* figures, s
   return true;
 }
 
+// The safety stage's plausibility check alone (core/safety/plausibility.h), per call on every
+// recorded frame of each paradigm with the output frame assist_tick made of it (both MTMs' forward
+// dynamics, both PSMs' forward kinematics twice): plausibility.check.median / .p99, no goal; none
+// of the frames may be refused (they are normal stitches), nothing may allocate.
+bool time_plausibility(const std::vector<Recording>& recordings, std::vector<bench::Figure>* figures, std::string* error) {
+  std::vector<double> ns;
+  ns.reserve(recordings.size() * kFrames * kPasses);
+  uint64_t allocations = 0, refusals = 0;
+  auto work = std::make_unique<AssistController>();
+  static PlausibilityCheck check;
+  std::vector<hal_output_frame> outs(kFrames);
+  for (const Recording& rec : recordings) {
+    *work = *rec.snapshot;
+    for (int f = 0; f < kFrames; ++f) assist_tick(work.get(), rec.frames[f], outs[f]);
+    for (int pass = -1; pass < kPasses; ++pass) {
+      check = rec.snapshot->plausibility;
+      const test_support::AllocationScope scope;
+      for (int f = 0; f < kFrames; ++f) {
+        PlausibilityFinding finding;
+        const double t0 = bench::now_ns();
+        const bool plausible = check_plausibility(check, rec.frames[f], outs[f], &finding);
+        const double t1 = bench::now_ns();
+        if (pass >= 0) ns.push_back(t1 - t0);
+        refusals += !plausible;
+      }
+      allocations += scope.allocations();
+    }
+  }
+  figures->push_back({"plausibility.check.median", "ns", bench::median(ns), "", NAN, NAN});
+  figures->push_back({"plausibility.check.p99", "ns", bench::percentile(ns, 99.0), "", NAN, NAN});
+  figures->push_back({"plausibility.refusals", "count", static_cast<double>(refusals), "", NAN, NAN});
+  figures->push_back({"plausibility.allocations", "count", static_cast<double>(allocations), "", NAN, NAN});
+  if (refusals != 0 || allocations != 0) {
+    *error = std::to_string(refusals) + " normal frames refused, " + std::to_string(allocations) + " allocations";
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -546,6 +586,10 @@ int main(int argc, char** argv) {
     std::string error;
     if (!time_collision(recordings[0], &figures, &error)) {
       std::fprintf(stderr, "bench_tick: collision monitor: %s\n", error.c_str());
+      return 1;
+    }
+    if (!time_plausibility(recordings, &figures, &error)) {
+      std::fprintf(stderr, "bench_tick: plausibility check: %s\n", error.c_str());
       return 1;
     }
   }
