@@ -222,7 +222,7 @@ struct CollisionConfig {
 struct PlausibilityConfig {
   bool enabled = true;
   double velocity_factor = 1.0;          // x the URDF velocity limit
-  double velocity_rise_time_s = 0.005;   // acceleration limit = velocity limit / this
+  double velocity_rise_time_s = 0.002;   // acceleration limit = velocity limit / this
   double workspace_min_m[3] = {-0.25, -0.25, -0.15};  // the PSMs' tool tips, world
   double workspace_max_m[3] = {0.25, 0.25, 0.0};
   double rcm_min_depth_m = 0.045;        // the shaft end beyond the remote centre

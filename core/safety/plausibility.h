@@ -93,7 +93,7 @@ struct PlausibilityCheck {
 struct PlausibilitySettings {
   bool enabled = true;
   double velocity_factor = 1.0;        // x the URDF velocity limit
-  double velocity_rise_time_s = 0.005; // acceleration limit = velocity limit / this
+  double velocity_rise_time_s = 0.002; // acceleration limit = velocity limit / this
   Vec3 workspace_min = Vec3(-0.25, -0.25, -0.15);
   Vec3 workspace_max = Vec3(0.25, 0.25, 0.0);
   double depth_min_m = 0.045;

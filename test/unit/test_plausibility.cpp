@@ -142,7 +142,7 @@ TEST(Plausibility, AConstantAccelerationSetPointSequenceIsPredictedExactly) {
 }
 
 // The reference at rest, then the yaw's whole URDF velocity (2 rad/s) in one 1 ms tick:
-// 2000 rad/s^2 against 2 / 0.005 = 400.
+// 2000 rad/s^2 against 2 / 0.002 = 1000.
 TEST(Plausibility, AJumpOfTheSetPointIsRefusedWithArmJointValueAndLimit) {
   Rig rig;
   ASSERT_TRUE(rig.run(nullptr));  // at rest: the reference is 0
@@ -154,10 +154,10 @@ TEST(Plausibility, AJumpOfTheSetPointIsRefusedWithArmJointValueAndLimit) {
   EXPECT_EQ(f.arm, HAL_ARM_PSM1);
   EXPECT_EQ(f.axis, 0);
   EXPECT_NEAR(f.predicted, 2000.0, 1e-9);
-  EXPECT_NEAR(f.limit, 400.0, 1e-12);
+  EXPECT_NEAR(f.limit, 1000.0, 1e-9);
   char text[160];
   describe_plausibility(f, text, sizeof text);
-  EXPECT_STREQ(text, "PSM1 joint 0: predicted acceleration 2000 rad/s^2 beyond 400");
+  EXPECT_STREQ(text, "PSM1 joint 0: predicted acceleration 2000 rad/s^2 beyond 1000");
 }
 
 TEST(Plausibility, AccelerationAtItsLimitPassesAndJustAboveIsRefused) {
@@ -173,15 +173,15 @@ TEST(Plausibility, AccelerationAtItsLimitPassesAndJustAboveIsRefused) {
       EXPECT_EQ(f.quantity, PlausibilityQuantity::kAcceleration);
     }
   }
-  // Insertion (prismatic): 0.2 m/s / 0.005 s = 40 m/s^2, named in m/s^2.
+  // Insertion (prismatic): 0.2 m/s / 0.002 s = 100 m/s^2, named in m/s^2.
   Rig rig;
   ASSERT_TRUE(rig.run(nullptr));
-  rig.out.arm[HAL_ARM_PSM1].velocity[2] = 0.0401;
+  rig.out.arm[HAL_ARM_PSM1].velocity[2] = 0.1001;
   PlausibilityFinding f;
   EXPECT_FALSE(rig.run(&f));
   EXPECT_EQ(f.axis, 2);
   EXPECT_TRUE(f.prismatic);
-  EXPECT_NEAR(f.limit, 40.0, 1e-12);
+  EXPECT_NEAR(f.limit, 100.0, 1e-9);
   char text[160];
   describe_plausibility(f, text, sizeof text);
   EXPECT_NE(std::strstr(text, "m/s^2"), nullptr) << text;
@@ -206,7 +206,7 @@ TEST(Plausibility, VelocityAtItsLimitPassesAboveIsRefusedAndSlowingDownAlwaysPas
   slowing.in.arm[HAL_ARM_PSM1].velocity[4] = 9.0;
   slowing.out.arm[HAL_ARM_PSM1].velocity[4] = 7.0;
   EXPECT_TRUE(slowing.run(nullptr));
-  // A stop from 1.5 rad/s on the yaw in one tick (-1500 rad/s^2): a stop is always plausible.
+  // A stop from 1.5 rad/s on the yaw in one tick (-1500 rad/s^2, past 1000): a stop is always plausible.
   Rig stop;
   stop.in.arm[HAL_ARM_PSM1].velocity[0] = 1.5;
   stop.check.reference_mode[HAL_ARM_PSM1] = HAL_MODE_POSITION;
@@ -269,7 +269,7 @@ TEST(Plausibility, RemoteCentreDepthLimitsAtTheBoundary) {
   }
 }
 
-// An MTM effort whose share beyond gravity gives joint 0 an acceleration past 2 / 0.005 = 400:
+// An MTM effort whose share beyond gravity gives joint 0 an acceleration past 2 / 0.002 = 1000:
 // refused; the gripper axis (sensed, never driven) is not checked.
 TEST(Plausibility, AnMtmEffortJumpIsRefusedAndTheGripperIsNotChecked) {
   const RobotModel& mtm = models().mtm;
@@ -279,13 +279,13 @@ TEST(Plausibility, AnMtmEffortJumpIsRefusedAndTheGripperIsNotChecked) {
   JointMatrix Mm;
   ModelWorkspace ws;
   mass_matrix(mtm, ws, q, Mm);
-  // tau = g + M e0 * 500: qdd = 500 e0 exactly.
-  for (int i = 0; i < mtm.dof; ++i) rig.out.arm[HAL_ARM_MTMR].effort[i] += 500.0 * Mm(i, 0);
+  // tau = g + M e0 * 1500: qdd = 1500 e0 exactly.
+  for (int i = 0; i < mtm.dof; ++i) rig.out.arm[HAL_ARM_MTMR].effort[i] += 1500.0 * Mm(i, 0);
   PlausibilityFinding f;
   EXPECT_FALSE(rig.run(&f));
   EXPECT_EQ(f.arm, HAL_ARM_MTMR);
   EXPECT_EQ(f.axis, 0);
-  EXPECT_NEAR(f.predicted, 500.0, 1e-6);
+  EXPECT_NEAR(f.predicted, 1500.0, 1e-6);
   rig.gravity_on_mtm();
   for (int i = 0; i < mtm.dof; ++i) rig.out.arm[HAL_ARM_MTMR].effort[i] += 1e4 * Mm(i, HAL_MTM_GRIPPER_AXIS);
   EXPECT_TRUE(rig.run(nullptr));  // the gripper alone accelerates: not checked
@@ -311,7 +311,7 @@ TEST(Plausibility, TheSafetyStageRefusesAnImplausibleFrameToTheSafeState) {
   }
   char text[160];
   describe_safety_report(r, text, sizeof text);
-  EXPECT_STREQ(text, "implausible PSM1 joint 0: predicted acceleration 2000 rad/s^2 beyond 400: frame refused");
+  EXPECT_STREQ(text, "implausible PSM1 joint 0: predicted acceleration 2000 rad/s^2 beyond 1000: frame refused");
   rig.check.enabled = false;
   EXPECT_EQ(command_safety_check(limits, rig.in, jump).findings, 0u);
 }

@@ -2,7 +2,7 @@
 // plausibility.h) must never refuse a normal stitch. One shard of the default study (config/
 // study.json, every paradigm: 5 of its 30 subjects, 20 trials) runs with the check on, as
 // `make run` does, and every trial's refusal count (trials.csv, TrialResult::
-// plausibility_refusals) is 0; the same shard with acceleration limits ten times tighter is
+// plausibility_refusals) is 0; the same shard with acceleration limits 25 times tighter is
 // refused, so the count is the check's.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -64,7 +64,7 @@ TEST(StudyPlausibility, NoNormalStitchOfAnyParadigmIsRefused) {
               static_cast<unsigned long long>(refusals));
 }
 
-// Ten times tighter (acceleration limit = velocity limit / 0.05 s: 40 rad/s^2 on a PSM's yaw):
+// 25 times tighter (acceleration limit = velocity limit / 0.05 s: 40 rad/s^2 on a PSM's yaw):
 // the telemanipulated stitches' PSM yaw (up to about 100 rad/s^2 in this shard) is refused, and
 // each refused trial fails with the finding as its text.
 TEST(StudyPlausibility, ATighterLimitIsCountedAsRefusals) {
@@ -82,6 +82,6 @@ TEST(StudyPlausibility, ATighterLimitIsCountedAsRefusals) {
     EXPECT_FALSE(t.success) << "trial " << t.trial;
   }
   EXPECT_GT(refused, 0) << run.output;
-  std::printf("[ study    ] shard 1/6 with 10x tighter acceleration limits: %d of %zu trials refused\n", refused,
+  std::printf("[ study    ] shard 1/6 with 25x tighter acceleration limits: %d of %zu trials refused\n", refused,
               trials.size());
 }
