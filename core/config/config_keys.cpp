@@ -152,6 +152,21 @@ const ConfigKey kKeys[] = {
                "accepted stitch (the midpoint of its points), or under PSM1's tip while selecting or without one; 0: none."),
     string_key("/safety/collision/phantom/parts", BIND(char[kConfigNameLength], safety.collision.phantom.parts),
                "The PSM <collision> names the phantom applies to (the jaws and wrist work on its surface)."),
+    bool_key("/safety/plausibility/enabled", BIND(bool, safety.plausibility.enabled),
+             "The safety stage predicts each commanded arm's next tick from the model and refuses an implausible "
+             "command (the safe state, latched), even a correctly signed one (docs/security.md)."),
+    number_key("/safety/plausibility/velocity_factor", BIND(double, safety.plausibility.velocity_factor), 0.1, 10,
+               "", "A predicted joint velocity above this multiple of the URDF velocity limit is refused."),
+    number_key("/safety/plausibility/velocity_rise_time_s", BIND(double, safety.plausibility.velocity_rise_time_s), 0.0005, 10, "s",
+               "Acceleration limit = velocity limit / this: the whole URDF velocity in 3 periods of the dVRK's 1.5 kHz IO loop."),
+    array_key("/safety/plausibility/workspace_min_m", BIND(double[3], safety.plausibility.workspace_min_m), -10, 10, "m",
+              "Lower corner of the box the PSMs' predicted tool tips must stay in (world; z: the table top)."),
+    array_key("/safety/plausibility/workspace_max_m", BIND(double[3], safety.plausibility.workspace_max_m), -10, 10, "m",
+              "Upper corner of that box (world; z: the remote centres' plane, the patient's body wall)."),
+    number_key("/safety/plausibility/rcm_min_depth_m", BIND(double, safety.plausibility.rcm_min_depth_m), 0,
+               0.5, "m", "Predicted shaft-end depth beyond the remote centre below this is refused (dVRK: 45 mm)."),
+    number_key("/safety/plausibility/rcm_max_depth_m", BIND(double, safety.plausibility.rcm_max_depth_m), 0.01,
+               1, "m", "Predicted shaft-end depth beyond the remote centre above this is refused (past the table)."),
     // A phase's timeout stays far below the 1000 s slot a trial owns on the study log's clock
     // (app/study/study_log.h), so a trial's events never reach the next trial's.
     int_key("/study/subjects", BIND(int, study.subjects), 1, 100000, "",
