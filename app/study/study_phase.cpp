@@ -1,25 +1,29 @@
 #include "app/study/study_phase.h"
 
-#include "sim_hal/surgeon/phase_behaviours.h"
-
 #include <algorithm>
 
 namespace suture::app {
 
 Vec3 needle_travel(const sim::World& world) { return world.needle().tip_frame_world.col(0); }
 
-bool run_phase(Session& s, const StudySetup& setup, ParadigmKind paradigm, const PhaseRun& phase, double sweep,
-               PhaseOutcome* out) {
-  sim::VirtualSurgeon& surgeon = *s.surgeon;
+namespace {
+
+// What the surgeon is given for a phase of pair `phase.pair`: the console, the world it sees, the
+// display's cues, and what it knows of the task.
+sim::SurgeonContext phase_context(Session& s, const StudySetup& setup, ParadigmKind paradigm, const PhaseRun& phase,
+                                  double sweep) {
   const PairCommand& cmd = s.assist.command[phase.pair];
+  const int pair = phase.pair;
   sim::SurgeonContext ctx;
-  ctx.surgeon = &surgeon;
+  ctx.surgeon = s.surgeon.get();
   ctx.world = s.sim->world();
   ctx.tick = [&s] { s.tick(); };
-  ctx.phase_ended = [&s, &phase] { return s.phase_end_event(phase.pair); };
+  ctx.phase_ended = [&s, pair] { return s.phase_end_event(pair); };
   ctx.faulted = [&s] { return s.faulted(); };
   ctx.shows_path_done = [&cmd] { return cmd.finished; };
   ctx.path_left_rad = [&cmd, sweep] { return std::max(0.0, 1.0 - cmd.sigma) * sweep; };
+  const FsmState regrasp_state = pair == 0 ? FsmState::kInsertionRegrasp : FsmState::kExtractionRegrasp;
+  ctx.shows_regrasp = [&s, regrasp_state] { return s.assist.fsm.state == regrasp_state; };
   ctx.pair = phase.pair;
   ctx.hand = phase.hand;
   ctx.psm = phase.psm;
@@ -31,6 +35,20 @@ bool run_phase(Session& s, const StudySetup& setup, ParadigmKind paradigm, const
   ctx.roll_axis_in_handle = setup.settings.paradigms.shared_mapping.roll_axis;
   ctx.adaptation_force_threshold_N = setup.settings.adaptation.force_threshold;
   ctx.hold_until_path_done = paradigm != ParadigmKind::kTelemanipulation;
+  return ctx;
+}
+
+}  // namespace
+
+std::string regrasp_in_phase(Session& s, const StudySetup& setup, const PhaseRun& phase, const sim::GraspStart& start) {
+  const sim::SurgeonContext ctx = phase_context(s, setup, s.assist.settings.insertion_paradigm, phase, 0.0);
+  return sim::insertion_regrasp(ctx, start);
+}
+
+bool run_phase(Session& s, const StudySetup& setup, ParadigmKind paradigm, const PhaseRun& phase, double sweep,
+               PhaseOutcome* out) {
+  sim::VirtualSurgeon& surgeon = *s.surgeon;
+  const sim::SurgeonContext ctx = phase_context(s, setup, paradigm, phase, sweep);
 
   const int clutches = surgeon.clutches();
   const double clutch_time = surgeon.clutch_time_s();
@@ -46,7 +64,7 @@ bool run_phase(Session& s, const StudySetup& setup, ParadigmKind paradigm, const
       // The mapping holds the needle on its path whatever the master does: a miss seen before
       // the entry is corrected by moving the stitch (adaptation). The VF lets the push steer the
       // needle itself (guidance_push).
-      const double corrected = phase.pair == 0 ? sim::entry_correction(ctx) : 0.0;
+      const double corrected = phase.pair == 0 && phase.first_grasp ? sim::entry_correction(ctx) : 0.0;
       outcome = sim::orientation_roll(ctx);
       outcome.corrected_m = corrected;
       break;

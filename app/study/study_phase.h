@@ -4,7 +4,10 @@
 // same rule for every paradigm.
 #pragma once
 
+#include <string>
+
 #include "app/study/study_session.h"
+#include "sim_hal/surgeon/phase_behaviours.h"
 
 namespace suture::app {
 
@@ -12,10 +15,17 @@ struct PhaseRun {
   int pair = 0;
   sim::Hand hand = sim::Hand::kRight;
   int psm = 0;
+  // The phase's first grasp (the entry is still ahead): the shared mapping's entry correction
+  // runs only then.
+  bool first_grasp = true;
 };
 
 // The perceived direction of the needle's travel at its tip (the camera image), in the world.
 Vec3 needle_travel(const sim::World& world);
+
+// The insertion's regrasp by the surgeon (sim_hal/surgeon/insertion_regrasp.cpp) between two
+// grasps' shares: "" when PSM1 holds the needle again and the insertion runs, else what went wrong.
+std::string regrasp_in_phase(Session& s, const StudySetup& setup, const PhaseRun& phase, const sim::GraspStart& start);
 
 // Runs the phase's paradigm with the surgeon acting on it; true when the phase's end event
 // happened (out->completed), false when it timed out or stalled (a failed phase).

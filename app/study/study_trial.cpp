@@ -20,6 +20,41 @@ using sim::Hand;
 
 // ---- The stitch session ----
 
+// The insertion: the paradigm drives the needle one PSM1 grasp's share of the path at a time
+// (/assist/insertion_grasp_sweep_rad), the surgeon regrasping in between, until the controller
+// has driven the whole path or a share fails. The time runs
+// from coag down to that end (Session::stop_sampling), the regrasps included.
+void insert_with_regrasps(Session& s, const StudySetup& setup, ParadigmKind paradigm, PhaseOutcome* out,
+                          std::string* failure) {
+  const sim::World& w = *s.sim->world();
+  const double whole = s.assist.plan[0].path.sweep();
+  // One more grasp than the controller plans is the surgeon's allowance for a short drive.
+  const int max_grasps =
+      2 + static_cast<int>(std::ceil(whole / std::max(1e-3, insertion_segment_sweep(s.assist.settings, whole, 0.0))));
+  for (int grasp = 0; grasp < max_grasps && !s.faulted(); ++grasp) {
+    const sim::GraspStart start{w.needle().pose_world, s.surgeon->tool_tip(0)};
+    PhaseOutcome share;
+    const PhaseRun phase{0, Hand::kRight, 0, grasp == 0};
+    run_phase(s, setup, paradigm, phase, s.assist.insertion_share.path.sweep(), &share);
+    out->run = true;
+    out->corrected_m += share.corrected_m;
+    out->clutches += share.clutches;
+    out->clutch_time_s += share.clutch_time_s;
+    // The whole path driven, or a share the display does not show done (a failed share, or the
+    // telemanipulated insertion, which is the surgeon's own drive): no regrasp. After the end
+    // event the surgeon still completes the path (the hand-over grasp is planned at its end); the
+    // phase's time has ended at the event.
+    if (s.assist.phase_finished[0] || !s.assist.command[0].finished || grasp + 1 == max_grasps) break;
+    if (w.needle().torn) break;
+    const std::string why = regrasp_in_phase(s, setup, phase, start);
+    if (!why.empty()) {
+      *failure = why;
+      break;
+    }
+    ++out->regrasps;
+  }
+}
+
 bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, ParadigmKind paradigm,
                     uint64_t session_seed, const StitchSelection& selection, StudyLog* log, TrialResult* result,
                     std::string* error) {
@@ -95,7 +130,7 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
   }
   if (log) log->publish_event(result->subject, result->trial, paradigm, SUTURE_MSGS_STUDY_TRIAL_T_EVENT_INSERTION_START, false, 0.0, "");
   s.start_sampling(s.assist.plan[0]);
-  run_phase(s, setup, paradigm, PhaseRun{0, Hand::kRight, 0}, s.assist.plan[0].path.sweep(), &result->insertion);
+  insert_with_regrasps(s, setup, paradigm, &result->insertion, &result->failure);
   s.stop_sampling(&result->insertion);
   s.run_to(surgeon.coag(false));
   s.run_for(0.05);
@@ -107,7 +142,9 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
   }
   surgeon.firm(Hand::kRight);
   result->exited = w.needle().exited;
-  if (!w.needle().entered && !w.needle().exited) {
+  if (!result->failure.empty()) {
+    // A regrasp of the insertion failed: the needle stays where it is.
+  } else if (!w.needle().entered && !w.needle().exited) {
     // The tip pressed the surface in but not to its puncture force, and slid on.
     result->failure = "the needle never went into the tissue";
   } else if (!w.needle().exited) {

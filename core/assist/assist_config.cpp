@@ -93,6 +93,7 @@ bool assist_settings_from(const Config& config, AssistSettings* s, std::string* 
     return false;
   }
   s->extraction_grasp_sweep = a.extraction_grasp_sweep_rad;
+  s->insertion_grasp_sweep = a.insertion_grasp_sweep_rad;
   s->paradigms.telemanipulation.scale = a.scale;
   s->paradigms.shared_vf.scale = a.scale;
   s->stiffness.insertion_stiffness = a.insertion_stiffness_N_per_m;

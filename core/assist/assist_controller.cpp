@@ -23,20 +23,28 @@ StitchPlan insertion_plan(const AssistController& c, const Pose& frame) {
   return plan;
 }
 
+// The supervised law is in sigma units of the whole phase: over one grasp's share the needle
+// turns at the same rate (rad/s, rad/s^2) as without regrasps.
+void scale_supervised_law(AssistController& c, int pair, double whole, double share) {
+  if (!(share > 0.0) || !(whole > 0.0)) return;
+  const double whole_per_share = whole / share;
+  const TrapezoidalLaw& law = c.settings.paradigms.supervised.law;
+  c.pair_params[pair].supervised.law.velocity_max = law.velocity_max * whole_per_share;
+  c.pair_params[pair].supervised.law.acceleration_max = law.acceleration_max * whole_per_share;
+}
+
 void rebuild_plans(AssistController& c) {
   const Pose frame = stitch_adaptation_apply(c.adaptation, c.stitch.frame);
   c.plan[0] = insertion_plan(c, frame);
+  const double whole_insertion = c.plan[0].path.sweep();
+  const double insertion_share = insertion_segment_sweep(c.settings, whole_insertion, c.insertion_drawn);
+  c.insertion_share = c.plan[0];
+  c.insertion_share.path = insertion_segment_path(c.plan[0].path, c.insertion_drawn, insertion_share);
+  scale_supervised_law(c, 0, whole_insertion, insertion_share);
   c.plan[1] = c.plan[0];
   const double share = extraction_segment_sweep(c.settings, c.extraction_drawn);
   c.plan[1].path = extraction_segment_path(c.plan[0].path, c.extraction_drawn, share);
-  // The supervised law is in sigma units of the whole extraction: over one grasp's share the
-  // needle turns at the same rate (rad/s, rad/s^2) as without regrasps.
-  if (share > 0.0 && c.settings.extraction_sweep > 0.0) {
-    const double whole_per_share = c.settings.extraction_sweep / share;
-    const TrapezoidalLaw& law = c.settings.paradigms.supervised.law;
-    c.pair_params[1].supervised.law.velocity_max = law.velocity_max * whole_per_share;
-    c.pair_params[1].supervised.law.acceleration_max = law.acceleration_max * whole_per_share;
-  }
+  scale_supervised_law(c, 1, c.settings.extraction_sweep, share);
 }
 
 // The current grasp's path reaches the end of the whole extraction.
@@ -44,6 +52,14 @@ bool last_extraction_grasp(const AssistController& c) {
   return c.extraction_drawn + extraction_segment_sweep(c.settings, c.extraction_drawn) >=
          c.settings.extraction_sweep - 1e-9;
 }
+
+bool last_insertion_grasp(const AssistController& c) {
+  const double whole = c.plan[0].path.sweep();
+  return c.insertion_drawn + insertion_segment_sweep(c.settings, whole, c.insertion_drawn) >= whole - 1e-9;
+}
+
+// What the phase's paradigm of `pair` steps on: the current grasp's share of its phase.
+const StitchPlan& phase_plan(const AssistController& c, int pair) { return pair == 0 ? c.insertion_share : c.plan[1]; }
 
 }  // namespace
 
@@ -93,6 +109,49 @@ void hand_needle_over(AssistController& c) {
   c.holds_needle[1] = true;
 }
 
+// A regrasp's release by the phase's PSM (pair 0 inserts, pair 1 extracts): the paradigm stops
+// where the needle is; the tissue holds it while the PSM, telemanipulated, opens its jaw and
+// moves back along the arc. How far the finished grasps drove the needle is measured from the
+// controller's own belief of the needle tip.
+void release_for_regrasp(AssistController& c, int pair, const hal_input_frame& in) {
+  const Pose jaw = c.reading[slave_of(pair)].tip;
+  c.needle_at_release[pair] = jaw * c.needle_grasp[pair].needle_in_tip;
+  const Pose tip = needle_tip_world(c.needle_grasp[pair], jaw);
+  if (pair == 0) {
+    c.insertion_drawn = std::clamp(insertion_drawn_angle(c.plan[0], tip.p, c.insertion_drawn), c.insertion_drawn,
+                                   c.plan[0].path.sweep());
+  } else {
+    c.extraction_drawn = std::clamp(
+        extraction_drawn_angle(c.plan[0], c.settings.extraction_sweep, tip.p, c.extraction_drawn),
+        c.extraction_drawn, c.settings.extraction_sweep);
+  }
+  c.holds_needle[pair] = false;
+  // The paradigm turned the PSM's wrist without the handle: the handle's orientation is taken as
+  // aligned with the jaw again (the dVRK turns the MTM's wrist onto the tool's before
+  // teleoperation), or telemanipulation would never couple and the jaw would not open.
+  c.pair_params[pair].telemanipulation.handle_to_tip =
+      c.reading[master_of(pair)].tip.R.transpose() * c.reading[slave_of(pair)].tip.R;
+  engage_pair(c, pair, ParadigmKind::kTelemanipulation, c.plan[pair], in);
+}
+
+// The closure that takes the needle again: the new grasp is the needle's believed pose at the
+// release seen from the jaw that closed, the rest of the phase is re-planned from the angle
+// drawn, and the phase's paradigm resumes on it.
+void regrasp(AssistController& c, int pair, const hal_input_frame& in) {
+  c.needle_grasp[pair].needle_in_tip = needle_in_tip_after_regrasp(c.needle_at_release[pair], c.reading[slave_of(pair)].tip);
+  c.holds_needle[pair] = true;
+  ++(pair == 0 ? c.insertion_regrasps : c.regrasps);
+  rebuild_plans(c);
+  for (int k = 0; k < static_cast<int>(ParadigmKind::kCount); ++k) {
+    paradigm_ops(static_cast<ParadigmKind>(k)).reset(&c.memory[pair]);
+  }
+  engage_pair(c, pair, pair == 0 ? c.settings.insertion_paradigm : c.settings.extraction_paradigm, phase_plan(c, pair),
+              in);
+  // The closure is the grasp: the jaw goes on shut onto the wire (slave_jaw_rate), from the
+  // angle it had reached when the gripper's closure was detected.
+  c.shutting_jaw[pair] = true;
+}
+
 void carry_out(AssistController& c, FsmAction action, const hal_input_frame& in) {
   switch (action) {
     case FsmAction::kStartTeleoperation:
@@ -109,6 +168,8 @@ void carry_out(AssistController& c, FsmAction action, const hal_input_frame& in)
       stitch_adaptation_reset(c.adaptation);
       c.extraction_drawn = 0.0;
       c.regrasps = 0;
+      c.insertion_drawn = 0.0;
+      c.insertion_regrasps = 0;
       rebuild_plans(c);
       for (int pair = 0; pair < kPairCount; ++pair) {
         for (int k = 0; k < static_cast<int>(ParadigmKind::kCount); ++k) {
@@ -123,7 +184,7 @@ void carry_out(AssistController& c, FsmAction action, const hal_input_frame& in)
       if (!c.phase_started[0]) meter_reset(c.meter[0]);
       c.phase_started[0] = true;
       c.status.phase = StitchPhase::kInsertion;
-      engage_pair(c, 0, c.settings.insertion_paradigm, c.plan[0], in);
+      engage_pair(c, 0, c.settings.insertion_paradigm, c.insertion_share, in);
       break;
     case FsmAction::kStartExtraction:
       if (!c.phase_started[1]) {
@@ -134,36 +195,17 @@ void carry_out(AssistController& c, FsmAction action, const hal_input_frame& in)
       c.status.phase = StitchPhase::kExtraction;
       engage_pair(c, 1, c.settings.extraction_paradigm, c.plan[1], in);
       break;
-    case FsmAction::kReleaseForRegrasp: {
-      // The paradigm stops where the needle is; the tissue holds it while PSM2, telemanipulated,
-      // opens its jaw and moves back along the arc.
-      const Pose jaw = c.reading[slave_of(1)].tip;
-      c.needle_at_release = jaw * c.needle_grasp[1].needle_in_tip;
-      const Pose tip = needle_tip_world(c.needle_grasp[1], jaw);
-      c.extraction_drawn = std::clamp(
-          extraction_drawn_angle(c.plan[0], c.settings.extraction_sweep, tip.p, c.extraction_drawn),
-          c.extraction_drawn, c.settings.extraction_sweep);
-      c.holds_needle[1] = false;
-      // The paradigm turned PSM2's wrist without the handle: the handle's orientation is taken
-      // as aligned with the jaw again (the dVRK turns the MTM's wrist onto the tool's before
-      // teleoperation), or telemanipulation would never couple and the jaw would not open.
-      c.pair_params[1].telemanipulation.handle_to_tip =
-          c.reading[master_of(1)].tip.R.transpose() * c.reading[slave_of(1)].tip.R;
-      engage_pair(c, 1, ParadigmKind::kTelemanipulation, c.plan[1], in);
+    case FsmAction::kReleaseForRegrasp:
+      release_for_regrasp(c, 1, in);
       break;
-    }
     case FsmAction::kRegrasp:
-      c.needle_grasp[1].needle_in_tip = needle_in_tip_after_regrasp(c.needle_at_release, c.reading[slave_of(1)].tip);
-      c.holds_needle[1] = true;
-      ++c.regrasps;
-      rebuild_plans(c);
-      for (int k = 0; k < static_cast<int>(ParadigmKind::kCount); ++k) {
-        paradigm_ops(static_cast<ParadigmKind>(k)).reset(&c.memory[1]);
-      }
-      engage_pair(c, 1, c.settings.extraction_paradigm, c.plan[1], in);
-      // The closure is the grasp: the jaw goes on shut onto the wire (slave_jaw_rate), from the
-      // angle it had reached when the gripper's closure was detected.
-      c.shutting_jaw[1] = true;
+      regrasp(c, 1, in);
+      break;
+    case FsmAction::kReleaseForInsertionRegrasp:
+      release_for_regrasp(c, 0, in);
+      break;
+    case FsmAction::kInsertionRegrasp:
+      regrasp(c, 0, in);
       break;
     case FsmAction::kRetrySelection:
       c.status.last_rejection = c.touch.rejection;
@@ -284,6 +326,25 @@ double extraction_drawn_angle(const StitchPlan& insertion_plan, double extractio
   const Vec3 in_stitch = insertion_plan.frame.inverse() * tip_world;
   const double sigma = closest_sigma(whole, in_stitch, previous_drawn / extraction_sweep, 0.1 * whole.radius);
   return sigma * extraction_sweep;
+}
+
+NeedlePath insertion_segment_path(const NeedlePath& whole, double drawn, double sweep) {
+  NeedlePath out = whole;
+  out.insertion_angle = whole.insertion_angle - drawn;  // start_angle() moved `drawn` along the circle
+  out.extraction_angle = sweep - out.base_angle - out.insertion_angle;
+  return out;
+}
+
+double insertion_segment_sweep(const AssistSettings& settings, double whole_sweep, double drawn) {
+  const double left = std::max(0.0, whole_sweep - drawn);
+  return settings.insertion_grasp_sweep > 0.0 ? std::min(settings.insertion_grasp_sweep, left) : left;
+}
+
+double insertion_drawn_angle(const StitchPlan& insertion_plan, const Vec3& tip_world, double previous_drawn) {
+  const double whole = insertion_plan.path.sweep();
+  if (!(whole > 0.0)) return 0.0;
+  const Vec3 in_stitch = insertion_plan.frame.inverse() * tip_world;
+  return closest_sigma(insertion_plan.path, in_stitch, previous_drawn / whole, 0.1 * insertion_plan.path.radius) * whole;
 }
 
 Pose needle_in_tip_after_regrasp(const Pose& needle_at_release_world, const Pose& jaw_tip_world) {
@@ -458,6 +519,7 @@ void collect_events(AssistController& c, const hal_input_frame& in) {
   // Entering the fault state clears the typed password: no timeout runs for it.
   const bool partial_password = c.fsm.typed_length > 0 && !faulting;
   c.console.report_left_opening = c.fsm.state == FsmState::kExtractionActive && !faulting;
+  c.console.report_right_opening = c.fsm.state == FsmState::kInsertionActive && !faulting;
   const ConsoleEvents events = detect_console_events(c.console, sample, partial_password);
   for (int e = 0; e < events.count; ++e) queue_event(t, events.event[e]);
 }
@@ -497,7 +559,7 @@ void run_paradigms(AssistController& c, const hal_input_frame& in) {
     const bool phase_pair = assisting && pair == pair_of_phase(phase);
     const double k_target = phase_pair ? stiffness_for_phase(c.settings.stiffness, phase) : 0.0;
     if (k_target > 0.0) stiffness_filter_step(c.stiffness[pair], k_target, c.dt);
-    const StitchPlan& plan = c.plan[phase_pair ? static_cast<int>(phase) : 0];
+    const StitchPlan& plan = phase_pair ? phase_plan(c, pair) : c.plan[0];
     PairCommand& cmd = c.command[pair];
     cmd = paradigm_ops(c.running[pair]).step(c.pair_params[pair], plan, assist_pair_state(c, pair, in), &c.memory[pair]);
     // The slave IK refuses a non-finite twist and holds, which would hide it from the safety stage.
@@ -509,8 +571,9 @@ void run_paradigms(AssistController& c, const hal_input_frame& in) {
     const int p = static_cast<int>(phase);
     if (!c.phase_finished[p]) {  // the phase's time and forces end when its path is complete
       record_metrics(c, pair);
-      // A grasp's share of the extraction done, more to draw: the operator regrasps.
-      if (cmd.finished && (phase == StitchPhase::kInsertion || last_extraction_grasp(c))) {
+      // A grasp's share of the phase done, more to drive or draw: the operator regrasps.
+      const bool last_grasp = phase == StitchPhase::kInsertion ? last_insertion_grasp(c) : last_extraction_grasp(c);
+      if (cmd.finished && last_grasp) {
         c.phase_finished[p] = true;
         c.status.metrics[p] = meter_result(c.meter[p], true);
         c.phase_complete_pending = true;
@@ -568,6 +631,8 @@ void publish_status(AssistController& c) {
   c.status.stitch_frame = c.plan[0].frame;
   c.status.regrasps = c.regrasps;
   c.status.extraction_drawn = c.extraction_drawn;
+  c.status.insertion_regrasps = c.insertion_regrasps;
+  c.status.insertion_drawn = c.insertion_drawn;
 }
 
 }  // namespace

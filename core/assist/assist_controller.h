@@ -62,6 +62,9 @@ struct AssistSettings {
   // rad one PSM2 grasp draws before the operator regrasps further back (the wrist's range);
   // 0: one grasp draws the whole sweep.
   double extraction_grasp_sweep = 0.0;
+  // rad of the insertion path one PSM1 grasp drives before the operator regrasps (the wrist's
+  // range and the grasp's distance from the tissue); 0: one grasp drives the whole insertion.
+  double insertion_grasp_sweep = 0.0;
   NeedleGrasp grasp;               // how PSM1 holds the needle (the controller's belief)
   ParadigmParams paradigms;
   ImpedanceParams impedance;
@@ -97,6 +100,8 @@ struct AssistStatus {
   uint64_t safety_clamps = 0;            // ticks whose output the safety stage clamped
   int regrasps = 0;                      // PSM2's regrasps in this stitch's extraction
   double extraction_drawn = 0.0;         // rad the grasps before the current one drew the needle
+  int insertion_regrasps = 0;            // PSM1's regrasps in this stitch's insertion
+  double insertion_drawn = 0.0;          // rad of the insertion path the grasps before the current one drove
   CollisionFinding collision;            // the collision monitor's finding of this tick (kAssistFaultCollision)
 };
 
@@ -148,7 +153,8 @@ struct AssistController {
 
   StitchFrame stitch;
   StitchAdaptation adaptation;
-  StitchPlan plan[2];                      // [phase]: insertion and extraction paths
+  StitchPlan plan[2];                      // [phase]: the whole insertion path, the current grasp's share of the extraction
+  StitchPlan insertion_share;              // the current PSM1 grasp's share of the insertion (plan[0] without regrasps)
   ParadigmParams pair_params[kPairCount];  // per pair: telemanipulation's handle_to_tip differs
   ParadigmMemory memory[kPairCount];
   ParadigmKind running[kPairCount] = {ParadigmKind::kTelemanipulation, ParadigmKind::kTelemanipulation};
@@ -169,10 +175,13 @@ struct AssistController {
   FsmEvent touch_event = FsmEvent::kStitchAccepted;
   bool phase_complete_pending = false;
   // Extraction with regrasps: how far the finished grasps drew the needle along its circle (the
-  // current grasp's path starts there), and the needle's believed pose while no jaw holds it.
+  // current grasp's path starts there); the insertion's alike along its path; and the needle's
+  // believed pose while no jaw of the pair holds it.
   double extraction_drawn = 0.0;
   int regrasps = 0;
-  Pose needle_at_release;
+  double insertion_drawn = 0.0;
+  int insertion_regrasps = 0;
+  Pose needle_at_release[kPairCount];
   bool shutting_jaw[kPairCount] = {};      // a regrasp's closure: the jaw goes on shut
 
   CommandLimits limits;                    // the safety stage's
@@ -229,6 +238,18 @@ double extraction_segment_sweep(const AssistSettings& settings, double drawn);
 // insertion ends: its closest point on the circle, continued from `previous_drawn`.
 double extraction_drawn_angle(const StitchPlan& insertion_plan, double extraction_sweep, const Vec3& tip_world,
                               double previous_drawn);
+
+// One PSM1 grasp's share of the insertion: the same circle as `whole`, from `drawn` rad past its
+// start, for `sweep` rad.
+NeedlePath insertion_segment_path(const NeedlePath& whole, double drawn, double sweep);
+
+// The arc of the insertion path the grasp that starts at `drawn` drives: the grasp sweep, or
+// what is left of the whole (`whole_sweep`).
+double insertion_segment_sweep(const AssistSettings& settings, double whole_sweep, double drawn);
+
+// How far along the whole insertion a believed needle tip (world) is, in rad past the path's
+// start: its closest point on the plan's circle, continued from `previous_drawn`.
+double insertion_drawn_angle(const StitchPlan& insertion_plan, const Vec3& tip_world, double previous_drawn);
 
 // The needle in the jaw after a regrasp: the needle did not move while no jaw held it, so the
 // new grasp is its pose at the release seen from the jaw that closed on it.

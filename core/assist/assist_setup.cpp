@@ -49,8 +49,12 @@ bool insertion_start_joints(const AssistController& c, ArmSet& arms, const Stitc
   const int psm = static_cast<int>(ArmId::kPSM1);
   *q = JointVector::Zero(arms.model[psm].dof);
   (*q)[2] = 0.12;  // inserted past the remote centre's safety depth
-  const Pose targets[2] = {jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * plan.path.tip_pose(0.5)),
-                           jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * plan.path.tip_pose(0.0))};
+  // With regrasps every grasp turns the wrist through its share from the same start: the first
+  // share's middle is the middle of the wrist's travel.
+  const double first_share = insertion_segment_sweep(c.settings, plan.path.sweep(), 0.0);
+  const NeedlePath first = insertion_segment_path(plan.path, 0.0, first_share);
+  const Pose targets[2] = {jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * first.tip_pose(0.5)),
+                           jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * first.tip_pose(0.0))};
   return solve_psm_poses(arms, psm, targets, 2, q, error);
 }
 

@@ -25,7 +25,8 @@ Pose jaw_pose_for_needle_tip(const NeedleGrasp& grasp, const Pose& needle_tip);
 bool solve_psm_poses(ArmSet& arms, int psm, const Pose* tip_in_world, int count, JointVector* q, std::string* error);
 
 // PSM1's joints with the believed needle tip at the start of `plan`: solved at the middle of the
-// path first, so the wrist is mid-range over the whole sweep.
+// path first (of the first grasp's share with insertion regrasps), so the wrist is mid-range
+// over the sweep one grasp drives.
 bool insertion_start_joints(const AssistController& controller, ArmSet& arms, const StitchPlan& plan, JointVector* q,
                             std::string* error);
 

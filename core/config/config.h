@@ -290,6 +290,7 @@ struct AssistConfig {
   double needle_arc_rad = 3.14159265358979;
   double extraction_tail_margin_rad = 0.08;
   double extraction_grasp_sweep_rad = 0.0;  // arc one PSM2 grasp draws before a regrasp; 0: no regrasp
+  double insertion_grasp_sweep_rad = 0.0;   // arc of the insertion path one PSM1 grasp drives; 0: no regrasp
   double scale = 0.2;                  // s, master-to-slave motion scale
   double insertion_stiffness_N_per_m = 300.0;   // k_d
   double extraction_stiffness_N_per_m = 150.0;

@@ -259,6 +259,8 @@ const ConfigKey kKeys[] = {
                "rad", "Extraction goes on this far after the tail reaches the exit, so the tail clears the tissue."),
     number_key("/assist/extraction_grasp_sweep_rad", BIND(double, assist.extraction_grasp_sweep_rad), "0", 0, 6.2,
                "rad", "Arc one PSM2 grasp draws the needle before the operator regrasps further back; 0: one grasp draws it all."),
+    number_key("/assist/insertion_grasp_sweep_rad", BIND(double, assist.insertion_grasp_sweep_rad), "0", 0, 6.2,
+               "rad", "Arc of the insertion path one PSM1 grasp drives before the operator regrasps; 0: one grasp drives it all."),
     number_key("/assist/scale", BIND(double, assist.scale), "0.2", 0.01, 1, "",
                "s: slave displacement per master displacement (eqs. 3, 6, 10)."),
     number_key("/assist/insertion_stiffness_N_per_m", BIND(double, assist.insertion_stiffness_N_per_m), "300", 0,

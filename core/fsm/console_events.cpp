@@ -43,7 +43,8 @@ ConsoleEvents detect_console_events(ConsoleEventDetector& d, const ConsoleSample
   d.camera = s.camera;
   if (s.reset && !d.reset) push(out, FsmEvent::kReset);
   d.reset = s.reset;
-  if (closes(d.right_closed, s.gripper_right, d.settings)) {
+  bool right_opened = false;
+  if (closes(d.right_closed, s.gripper_right, d.settings, &right_opened)) {
     push(out, FsmEvent::kGripperRight);
     d.last_closure_ns = s.time_ns;
   }
@@ -52,6 +53,7 @@ ConsoleEvents detect_console_events(ConsoleEventDetector& d, const ConsoleSample
     push(out, FsmEvent::kGripperLeft);
     d.last_closure_ns = s.time_ns;
   }
+  if (right_opened && d.report_right_opening) push(out, FsmEvent::kGripperRightOpened);
   if (left_opened && d.report_left_opening) push(out, FsmEvent::kGripperLeftOpened);
   if (partial_password && s.time_ns - d.last_closure_ns > static_cast<int64_t>(d.settings.password_timeout_s * 1e9)) {
     push(out, FsmEvent::kPasswordTimeout);

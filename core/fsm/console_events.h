@@ -40,9 +40,11 @@ struct ConsoleEventDetector {
   bool reset = false;
   bool right_closed = false;
   bool left_closed = false;
-  // The left gripper's opening is an event only where it means something (the extraction's
-  // regrasp, set by the controller each tick): elsewhere an opening is the first half of a closure.
+  // A gripper's opening is an event only where it means something (a regrasp: the right during
+  // insertion, the left during extraction, set by the controller each tick): elsewhere an
+  // opening is the first half of a closure.
   bool report_left_opening = false;
+  bool report_right_opening = false;
   int64_t last_closure_ns = 0;
 };
 

@@ -41,6 +41,9 @@ constexpr FsmTransition kTransitions[] = {
     {S::kInsertionArmed, E::kCoagDown, G::kAlways, S::kInsertionArmed, A::kRefuseNoStitch},
     {S::kInsertionActive, E::kPhaseComplete, G::kAlways, S::kInsertionActive, A::kNone},
     {S::kInsertionActive, E::kCoagUp, G::kAlways, S::kTeleopIdle, A::kStopAndHold},
+    {S::kInsertionActive, E::kGripperRightOpened, G::kAlways, S::kInsertionRegrasp, A::kReleaseForInsertionRegrasp},
+    {S::kInsertionRegrasp, E::kGripperRight, G::kAlways, S::kInsertionActive, A::kInsertionRegrasp},
+    {S::kInsertionRegrasp, E::kCoagUp, G::kAlways, S::kTeleopIdle, A::kStopAndHold},
 
     PASSWORD_ROWS(S::kExtractionArmed),
     {S::kExtractionArmed, E::kCoagDown, G::kHasStitch, S::kExtractionActive, A::kStartExtraction},
@@ -57,6 +60,7 @@ constexpr FsmTransition kTransitions[] = {
     {S::kSelectionActive, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
     {S::kInsertionArmed, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
     {S::kInsertionActive, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
+    {S::kInsertionRegrasp, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
     {S::kExtractionArmed, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
     {S::kExtractionActive, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
     {S::kExtractionRegrasp, E::kFault, G::kAlways, S::kFault, A::kEnterSafeState},
@@ -162,14 +166,14 @@ const char* fsm_state_name(FsmState s) {
   static const char* const names[] = {"teleop_idle",       "teleop_active",   "selection_armed",
                                       "selection_active",  "insertion_armed", "insertion_active",
                                       "extraction_armed",  "extraction_active", "fault",
-                                      "extraction_regrasp"};
+                                      "extraction_regrasp", "insertion_regrasp"};
   return s < S::kCount ? names[static_cast<int>(s)] : "?";
 }
 
 const char* fsm_event_name(FsmEvent e) {
   static const char* const names[] = {"coag_down",      "coag_up",         "gripper_R",       "gripper_L",
                                       "password_timeout", "stitch_accepted", "stitch_rejected", "phase_complete",
-                                      "fault",          "reset",           "gripper_L_open"};
+                                      "fault",          "reset",           "gripper_L_open",  "gripper_R_open"};
   return e < E::kCount ? names[static_cast<int>(e)] : "?";
 }
 
@@ -196,7 +200,9 @@ const char* fsm_action_name(FsmAction a) {
                                       "enter safe state",
                                       "leave safe state",
                                       "let go, the tissue holds the needle",
-                                      "regrasp, re-plan the rest of the extraction"};
+                                      "regrasp, re-plan the rest of the extraction",
+                                      "let go, the tissue holds the needle (insertion)",
+                                      "regrasp, re-plan the rest of the insertion"};
   return a < A::kCount ? names[static_cast<int>(a)] : "?";
 }
 
@@ -212,6 +218,7 @@ const char* fsm_instruction(FsmState s) {
     case S::kExtractionActive: return "Needle extraction: follow the assistance, release coag to stop";
     case S::kFault: return "Fault: robot in safe state; clear the fault and reset";
     case S::kExtractionRegrasp: return "Regrasp: move PSM2 back along the needle and close the left gripper on it";
+    case S::kInsertionRegrasp: return "Regrasp: move PSM1 back along the needle and close the right gripper on it";
     case S::kCount: break;
   }
   return "";

@@ -7,10 +7,11 @@
 // pedal up (CP = 0) the operator types a password as a sequence of right (R) and left (L)
 // gripper closures; a complete password arms its mode. Pressing coag (CP = 1) runs the armed
 // mode, or telemanipulation when none is armed; releasing coag stops it and returns to
-// telemanipulation. During extraction the operator regrasps as a surgeon does: opening the left
-// gripper lets go of the needle (the tissue holds it) and telemanipulates PSM2 back along the
-// arc; closing it takes the needle again and the extraction paradigm resumes. Any fault, in any state, goes to kFault, which only a reset with coag up and
-// no active fault leaves.
+// telemanipulation. During insertion and extraction the operator regrasps as a surgeon does:
+// opening the phase's gripper (right: PSM1 inserts; left: PSM2 extracts) lets go of the needle
+// (the tissue holds it) and telemanipulates that PSM back along the arc; closing it takes the
+// needle again and the phase's paradigm resumes. Any fault, in any state, goes to kFault, which
+// only a reset with coag up and no active fault leaves.
 #pragma once
 
 #include <cstdint>
@@ -30,6 +31,8 @@ enum class FsmState : uint8_t {
   kFault,
   kExtractionRegrasp, // CP = 1, PSM2 let go of the needle mid-extraction: telemanipulated until the
                       // left gripper closes on it again (appended: the states' numbers are on the wire)
+  kInsertionRegrasp,  // CP = 1, PSM1 let go of the needle mid-insertion: telemanipulated until the
+                      // right gripper closes on it again
   kCount
 };
 
@@ -45,6 +48,7 @@ enum class FsmEvent : uint8_t {
   kFault,
   kReset,
   kGripperLeftOpened, // the left master's gripper opened (only raised while extraction runs)
+  kGripperRightOpened, // the right master's gripper opened (only raised while insertion runs)
   kCount
 };
 
@@ -76,6 +80,8 @@ enum class FsmAction : uint8_t {
   kLeaveSafeState,
   kReleaseForRegrasp,  // extraction: the needle stays in the tissue, PSM2 telemanipulated to move back
   kRegrasp,            // extraction: the needle taken again further back; the rest of the draw re-planned
+  kReleaseForInsertionRegrasp,  // insertion: the needle stays in the tissue, PSM1 telemanipulated to move back
+  kInsertionRegrasp,            // insertion: the needle taken again; the rest of the insertion re-planned
   kCount
 };
 

@@ -5,6 +5,8 @@
 // time, Fitts parameters and error spreads are the subject's, the same in every paradigm.
 #pragma once
 
+#include <string>
+
 #include "sim_hal/surgeon/surgeon_context.h"
 
 namespace suture::sim {
@@ -25,6 +27,29 @@ BehaviourOutcome orientation_roll(const SurgeonContext& ctx);
 // a predicted entry visibly off its mark is pushed back onto it (the stitch moves against a push
 // above the adaptation threshold). Returns how far the predicted entry moved.
 double entry_correction(const SurgeonContext& ctx);
+
+// Where the current grasp began, as the camera showed it: the needle and the holding jaw (world).
+struct GraspStart {
+  Pose needle;
+  Pose jaw;
+};
+
+// Where the insertion's regrasp takes the needle again (insertion_regrasp.cpp), from the camera:
+// the jaw back at the orientation it had when the grasp began, holding the needle as far back
+// along the arc as the needle has turned since (the grasp start's hold moved back by the turn:
+// the jaw's start pose when that point still lies on the needle), at most `last_hold_rad` from
+// the tip; the rest of the turn is taken up by holding the wire obliquely in the jaw.
+Pose regrasp_jaw_pose(const World& world, const GraspStart& start, const Pose& needle_now, double last_hold_rad);
+
+// The furthest hold from the tip the jaw can take: the needle's arc less the jaw's half width.
+double last_hold_rad(const World& world);
+
+// The insertion's regrasp (insertion_regrasp.cpp): the phase's gripper opens (the controller lets
+// go, the display shows the regrasp step, the tissue holds the needle), after a reaction time
+// the open jaw is servoed onto regrasp_jaw_pose, the gripper closes, and once the controller
+// holds the needle again the surgeon reacts and goes on. "" when the phase runs again, else what
+// went wrong.
+std::string insertion_regrasp(const SurgeonContext& ctx, const GraspStart& start);
 
 // Telemanipulation (telemanipulated_stitch.cpp): a straight push along the travel first, then a
 // turn about the needle's circle at the Fitts rate with partial coordination, aiming the exit at

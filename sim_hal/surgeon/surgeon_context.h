@@ -26,6 +26,9 @@ struct SurgeonContext {
   // The display's progress bar: the angle of the paradigm's path (this grasp's share of it in an
   // extraction with regrasps) still ahead, rad. Unset: the display shows no progress.
   std::function<double()> path_left_rad;
+  // The display shows the regrasp step: the controller has let go of the needle and
+  // telemanipulates the phase's PSM until its gripper closes again.
+  std::function<bool()> shows_regrasp;
   int pair = 0;                               // 0 insertion (PSM1, right hand), 1 extraction (PSM2, left)
   Hand hand = Hand::kRight;
   int psm = 0;

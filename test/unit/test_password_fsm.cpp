@@ -282,3 +282,62 @@ TEST(PasswordFsm, RegraspStateLeavesOnCoagUpAndOnAFaultAndIgnoresTheRest) {
     EXPECT_EQ(f.state, s);
   }
 }
+
+// The insertion's regrasp, the same step on the right gripper: an insertion with two regrasps
+// (the right opening lets PSM1 go, the next right closure takes the needle again), the
+// phase's completion only in insertion_active, then the pedal released; every step is the
+// table's row for (state, event).
+TEST(PasswordFsm, InsertionRegraspLetsGoOnTheRightOpeningAndResumesOnTheNextRightClosure) {
+  int count = 0;
+  const FsmTransition* table = fsm_table(&count);
+  struct Step {
+    E event;
+    S from, to;
+    FsmAction action;
+  };
+  const Step script[] = {
+      {E::kGripperRightOpened, S::kInsertionActive, S::kInsertionRegrasp, FsmAction::kReleaseForInsertionRegrasp},
+      {E::kGripperRight, S::kInsertionRegrasp, S::kInsertionActive, FsmAction::kInsertionRegrasp},
+      {E::kGripperRightOpened, S::kInsertionActive, S::kInsertionRegrasp, FsmAction::kReleaseForInsertionRegrasp},
+      {E::kGripperRight, S::kInsertionRegrasp, S::kInsertionActive, FsmAction::kInsertionRegrasp},
+      {E::kPhaseComplete, S::kInsertionActive, S::kInsertionActive, FsmAction::kNone},
+      {E::kCoagUp, S::kInsertionActive, S::kTeleopIdle, FsmAction::kStopAndHold},
+  };
+  PasswordFsm f = fsm_in(S::kInsertionActive, "", true);
+  for (const Step& step : script) {
+    ASSERT_EQ(f.state, step.from);
+    const int row = table_row(step.from, step.event);
+    ASSERT_GE(row, 0) << fsm_state_name(step.from) << " + " << fsm_event_name(step.event) << " has no row";
+    EXPECT_EQ(table[row].next, step.to);
+    EXPECT_EQ(table[row].action, step.action);
+    EXPECT_EQ(fsm_step(f, step.event), step.action);
+    EXPECT_EQ(f.last_row, row);
+    EXPECT_EQ(f.state, step.to);
+  }
+}
+
+TEST(PasswordFsm, InsertionRegraspStateLeavesOnCoagUpAndOnAFaultAndIgnoresTheRest) {
+  PasswordFsm up = fsm_in(S::kInsertionRegrasp, "", true);
+  EXPECT_EQ(fsm_step(up, E::kCoagUp), FsmAction::kStopAndHold);
+  EXPECT_EQ(up.state, S::kTeleopIdle);
+  PasswordFsm fault = fsm_in(S::kInsertionRegrasp, "", true, true);
+  EXPECT_EQ(fsm_step(fault, E::kFault), FsmAction::kEnterSafeState);
+  EXPECT_EQ(fault.state, S::kFault);
+  // No password, no completion and no left-hand step while PSM1 holds no needle.
+  for (E e : {E::kGripperLeft, E::kGripperLeftOpened, E::kGripperRightOpened, E::kPasswordTimeout, E::kPhaseComplete,
+              E::kCoagDown}) {
+    PasswordFsm f = fsm_in(S::kInsertionRegrasp, "", true);
+    EXPECT_EQ(fsm_step(f, e), FsmAction::kNone) << fsm_event_name(e);
+    EXPECT_EQ(f.state, S::kInsertionRegrasp);
+    EXPECT_EQ(f.last_row, -1);
+  }
+  // The right opening means nothing outside insertion, nor a right closure inside it (the grip).
+  for (S s : {S::kTeleopIdle, S::kTeleopActive, S::kInsertionArmed, S::kExtractionActive, S::kExtractionRegrasp}) {
+    PasswordFsm f = fsm_in(s, "", true);
+    EXPECT_EQ(fsm_step(f, E::kGripperRightOpened), FsmAction::kNone) << fsm_state_name(s);
+    EXPECT_EQ(f.state, s);
+  }
+  PasswordFsm grip = fsm_in(S::kInsertionActive, "", true);
+  EXPECT_EQ(fsm_step(grip, E::kGripperRight), FsmAction::kNone);
+  EXPECT_EQ(grip.state, S::kInsertionActive);
+}

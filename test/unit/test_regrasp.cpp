@@ -1,5 +1,5 @@
-// Extraction with regrasps (docs/state_machine.md, "Regrasps during extraction"): the console's
-// left-gripper opening, the controller's re-planned share of the extraction and its grasp after a
+// Extraction and insertion with regrasps (docs/state_machine.md, "Regrasps during extraction",
+// "Regrasps during insertion"): the console's gripper openings, the controller's re-planned share of the extraction and its grasp after a
 // regrasp against the circle's geometry in closed form, and the study's stitch pulled through in
 // the simulated world with the number of regrasps the arc to draw and one grasp's arc imply.
 #include <gtest/gtest.h>
@@ -16,7 +16,9 @@
 #include "core/stitch/needle_grasp.h"
 #include "core/stitch/needle_path.h"
 #include "sim_hal/sim_backend.h"
+#include "sim_hal/surgeon/phase_behaviours.h"
 #include "sim_hal/surgeon/subject.h"
+#include "sim_hal/world.h"
 
 using namespace suture;
 
@@ -165,4 +167,176 @@ TEST(RegraspWorld, TheStudysStitchIsPulledThroughWithTheRegraspsItsArcNeeds) {
   // Each regrasp is a reaction, a servo of the jaw and a closure: the extraction lasts longer
   // than the supervised law alone would take to draw the sweep (sigma 0 -> 1 per share).
   EXPECT_GT(r.extraction.time_s, 0.0);
+}
+
+// ---- Insertion with regrasps ----
+
+TEST(RegraspConsole, TheRightOpeningIsAnEventOnlyWhenTheControllerAsksForIt) {
+  for (int reported = 0; reported < 2; ++reported) {
+    ConsoleEventDetector d;
+    d.report_right_opening = reported != 0;
+    ConsoleSample s;
+    s.gripper_right = 0.0;
+    detect_console_events(d, s, false);  // starts closed
+    s.time_ns = 1;
+    s.gripper_right = 0.3;  // between the thresholds: not yet open
+    EXPECT_EQ(detect_console_events(d, s, false).count, 0);
+    s.time_ns = 2;
+    s.gripper_right = 0.8;
+    const ConsoleEvents opened = detect_console_events(d, s, false);
+    ASSERT_EQ(opened.count, reported);
+    if (reported) {
+      EXPECT_EQ(opened.event[0], FsmEvent::kGripperRightOpened);
+    }
+    s.time_ns = 3;
+    s.gripper_right = 0.0;
+    const ConsoleEvents closed = detect_console_events(d, s, false);
+    ASSERT_EQ(closed.count, 1);
+    EXPECT_EQ(closed.event[0], FsmEvent::kGripperRight);
+    // The left opening is not reported for the right's request.
+    d.report_left_opening = false;
+    s.time_ns = 4;
+    s.gripper_left = 0.0;
+    detect_console_events(d, s, false);
+    s.time_ns = 5;
+    s.gripper_left = 0.8;
+    for (int e = 0; e < detect_console_events(d, s, false).count; ++e) ADD_FAILURE() << "left opening reported";
+  }
+}
+
+// Each PSM1 grasp's share is the insertion's circle from the driven angle on: the shares chain
+// end to start and together are the whole path of eq. (2), point for point.
+TEST(RegraspPlan, SharesOfTheInsertionChainIntoTheWholePath) {
+  NeedlePath whole;
+  whole.radius = 0.00875;
+  whole.base_angle = 2.0 * std::asin(0.007 / 0.00875);
+  whole.insertion_angle = 0.15;
+  whole.extraction_angle = 0.75;
+  const double total = whole.sweep();
+  AssistSettings settings;
+  settings.insertion_grasp_sweep = 1.1;
+  double drawn = 0.0;
+  int grasps = 0;
+  Pose previous_end = whole.tip_pose(0.0);
+  while (drawn < total - 1e-12) {
+    const double sweep = insertion_segment_sweep(settings, total, drawn);
+    const NeedlePath share = insertion_segment_path(whole, drawn, sweep);
+    EXPECT_NEAR(share.sweep(), sweep, 1e-12);
+    expect_pose_near(share.tip_pose(0.0), previous_end, 1e-12, "share start");
+    for (double sigma : {0.0, 0.3, 1.0}) {
+      expect_pose_near(share.tip_pose(sigma), whole.tip_pose((drawn + sigma * sweep) / total), 1e-12, "share point");
+    }
+    previous_end = share.tip_pose(1.0);
+    drawn += sweep;
+    ++grasps;
+  }
+  expect_pose_near(previous_end, whole.tip_pose(1.0), 1e-12, "last share's end");
+  EXPECT_EQ(grasps, static_cast<int>(std::ceil(total / 1.1)));
+  settings.insertion_grasp_sweep = 0.0;  // no regrasp: one share, the whole path itself
+  EXPECT_NEAR(insertion_segment_sweep(settings, total, 0.0), total, 1e-12);
+  const NeedlePath one = insertion_segment_path(whole, 0.0, total);
+  EXPECT_NEAR(one.insertion_angle, whole.insertion_angle, 1e-15);
+  EXPECT_NEAR(one.extraction_angle, whole.extraction_angle, 1e-15);
+}
+
+TEST(RegraspPlan, TheDrivenAngleIsTheTipsPlaceOnTheWholeInsertion) {
+  StitchPlan plan;
+  plan.frame = Pose{Eigen::AngleAxisd(-0.4, Vec3::UnitZ()).toRotationMatrix(), Vec3(0.01, 0.0, -0.12)};
+  plan.path.radius = 0.00875;
+  plan.path.base_angle = 1.85;
+  plan.path.insertion_angle = 0.15;
+  plan.path.extraction_angle = 0.75;
+  for (double drawn : {0.0, 0.5, 1.3, 2.2, plan.path.sweep()}) {
+    const Vec3 tip = plan.frame * plan.path.tip_position(drawn / plan.path.sweep());
+    EXPECT_NEAR(insertion_drawn_angle(plan, tip, 0.0), drawn, 1e-9) << drawn;
+  }
+}
+
+namespace {
+
+sim::World default_world() {
+  sim::World world;
+  std::string error;
+  EXPECT_TRUE(world.init(sim::WorldParams{}, 1, &error)) << error;
+  return world;
+}
+
+}  // namespace
+
+// Where the surgeon takes the needle again. Turned about its own centre by less than the arc left
+// behind the hold, the needle brings the hold's point back under the jaw's start pose: the jaw
+// goes back exactly there (the extraction's rule). Turned further, the hold stops at the last
+// point the jaw can take (the arc less its half width): the wire point is that point of the
+// needle, in closed form, and the jaw keeps its start orientation.
+TEST(RegraspGrasp, TheInsertionRegraspHoldsTheNeedleBackAlongTheArcAsFarAsItReaches) {
+  const sim::World world = default_world();
+  const double radius = world.params().needle.radius_m;
+  const double last = sim::last_hold_rad(world);
+  EXPECT_NEAR(last, world.params().needle.arc_rad - world.params().jaw.half_width_m / radius, 1e-15);
+  NeedleGrasp first;
+  first.radius_m = radius;
+  first.grasp_angle_rad = 2.0;
+  // The world's wire point: grasp_point_depth behind the fingertips on the jaw's axis.
+  first.wire_offset_along_jaw_m = world.params().jaw.fingertip_offset_m - world.params().grasp.grasp_point_depth_m;
+  update_needle_grasp(first);
+  const Pose needle0{Eigen::AngleAxisd(0.7, Vec3(0.3, 1.0, -0.2).normalized()).toRotationMatrix(),
+                     Vec3(0.02, -0.01, -0.10)};
+  const sim::GraspStart start{needle0, needle0 * first.needle_in_tip.inverse()};
+  for (double turned : {0.1, 0.5, 0.9}) {
+    ASSERT_LT(first.grasp_angle_rad + turned, last);
+    const Pose jaw = sim::regrasp_jaw_pose(world, start, needle0 * rot_y(turned), last);
+    expect_pose_near(jaw, start.jaw, 1e-12, "the jaw back at its start pose");
+  }
+  for (double turned : {1.3, 1.9}) {
+    const Pose needle_now = needle0 * rot_y(turned);
+    const Pose jaw = sim::regrasp_jaw_pose(world, start, needle_now, last);
+    EXPECT_LT((jaw.R - start.jaw.R).norm(), 1e-12);
+    const Vec3 wire_in_needle = needle_now.inverse() * world.grasp_point_world(jaw);
+    EXPECT_LT((wire_in_needle - radius * Vec3(std::cos(last), 0.0, std::sin(last))).norm(), 1e-12) << turned;
+  }
+}
+
+// The study's stitch in the simulated world, supervised, a careful subject, with PSM1 regrasping
+// every /assist/insertion_grasp_sweep_rad of the insertion path: the insertion takes
+// ceil(path / grasp sweep) grasps, one regrasp fewer, the tip comes out, and the needle is pulled
+// through as without regrasps. The insertion lasts longer than without (each regrasp is a
+// squeeze, a reaction, a servo of the jaw and a closure, and the supervised law turns the needle
+// at the same rate in rad/s).
+TEST(RegraspWorld, TheInsertionIsDrivenWithTheRegraspsItsPathNeeds) {
+  app::StudySetup setup;
+  ConfigErrors errors;
+  ASSERT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/study.json", &setup.config, &errors));
+  std::string error;
+  ASSERT_TRUE(assist_settings_from(setup.config, &setup.settings, &error)) << error;
+  setup.world = sim::sim_backend_config_from(setup.config).world_params;
+  const sim::SubjectParams subject = sim::sample_subject(1, 1, sim::SubjectSpreads::none());
+  StitchPlan plan;
+  const double half = 0.5 * setup.world.tissue.marks_separation_m;
+  const double radius = setup.settings.grasp.radius_m;
+  plan.path.radius = radius;
+  plan.path.base_angle = 2.0 * std::asin(half / radius);
+  plan.path.insertion_angle = setup.settings.insertion_angle;
+  plan.path.extraction_angle = setup.settings.extraction_angle;
+  const double path = plan.path.sweep();
+  app::TrialResult without;
+  setup.settings.insertion_grasp_sweep = 0.0;
+  ASSERT_TRUE(app::run_trial(setup, subject, ParadigmKind::kSupervised, 0, 0, nullptr, &without, &error)) << error;
+  for (double grasp_sweep : {1.0, 0.8}) {
+    setup.settings.insertion_grasp_sweep = grasp_sweep;
+    const int expected = static_cast<int>(std::ceil(path / grasp_sweep)) - 1;
+    // Away from a boundary, where the selection's spread of the bite would decide it.
+    ASSERT_GT(std::fabs(path / grasp_sweep - std::round(path / grasp_sweep)), 0.1);
+    app::TrialResult r;
+    ASSERT_TRUE(app::run_trial(setup, subject, ParadigmKind::kSupervised, 0, 0, nullptr, &r, &error)) << error;
+    std::printf("[ figures ] insertion path %.2f rad, grasp sweep %.2f: %d regrasps (closed form %d), insertion "
+                "%.2f s (%.2f s without), %s\n",
+                path, grasp_sweep, r.insertion.regrasps, expected, r.insertion.time_s, without.insertion.time_s,
+                r.failure.c_str());
+    EXPECT_TRUE(r.insertion.completed) << r.failure;
+    EXPECT_EQ(r.insertion.regrasps, expected);
+    EXPECT_TRUE(r.passed_through) << r.failure;
+    EXPECT_EQ(r.success, without.success) << r.failure;
+    EXPECT_GT(r.insertion.time_s, without.insertion.time_s);
+  }
+  EXPECT_EQ(without.insertion.regrasps, 0);
 }
