@@ -18,6 +18,7 @@ sim::SurgeonContext phase_context(Session& s, const StudySetup& setup, ParadigmK
   ctx.surgeon = s.surgeon.get();
   ctx.world = s.sim->world();
   ctx.tick = [&s] { s.tick(); };
+
   ctx.phase_ended = [&s, pair] { return s.phase_end_event(pair); };
   ctx.faulted = [&s] { return s.faulted(); };
   ctx.shows_path_done = [&cmd] { return cmd.finished; };

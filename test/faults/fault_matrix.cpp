@@ -446,7 +446,7 @@ const std::vector<FsmState>& matrix_states() {
       FsmState::kTeleopIdle,      FsmState::kTeleopActive,     FsmState::kSelectionArmed,
       FsmState::kSelectionActive, FsmState::kInsertionArmed,   FsmState::kInsertionActive,
       FsmState::kExtractionArmed, FsmState::kExtractionActive, FsmState::kExtractionRegrasp,
-      FsmState::kFault};
+      FsmState::kInsertionRegrasp, FsmState::kFault};
   return states;
 }
 

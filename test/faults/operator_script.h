@@ -95,6 +95,16 @@ inline Script script_to(FsmState state) {
       s.type("LL");
       s.coag(true);
       break;
+    case FsmState::kInsertionRegrasp:
+      s.select_stitch();
+      s.type("RR");
+      s.coag(true);
+      s.t += 100;
+      s.gripper(sim::Hand::kRight, 0.0);  // the operator's grip on the needle...
+      s.t += 150;
+      s.gripper(sim::Hand::kRight, 0.8);  // ...let go: regrasp
+      s.t += 150;
+      break;
     case FsmState::kExtractionRegrasp:
       s.select_stitch();
       s.type("LL");

@@ -296,12 +296,11 @@ TEST(RegraspGrasp, TheInsertionRegraspHoldsTheNeedleBackAlongTheArcAsFarAsItReac
   }
 }
 
-// The study's stitch in the simulated world, supervised, a careful subject, with PSM1 regrasping
-// every /assist/insertion_grasp_sweep_rad of the insertion path: the insertion takes
-// ceil(path / grasp sweep) grasps, one regrasp fewer, the tip comes out, and the needle is pulled
-// through as without regrasps. The insertion lasts longer than without (each regrasp is a
-// squeeze, a reaction, a servo of the jaw and a closure, and the supervised law turns the needle
-// at the same rate in rad/s).
+// The study's stitch (config/study.json: the deep bite) in the simulated world, supervised, a
+// careful subject, with PSM1 regrasping every grasp sweep of the insertion path (the study's,
+// /assist/insertion_grasp_sweep_rad, and a shorter one): the insertion takes ceil(path / grasp
+// sweep) grasps, one regrasp fewer, the tip comes out and the needle is pulled through. Without
+// regrasps the same stitch fails: one grasp's wrist and hold cannot drive the whole path.
 TEST(RegraspWorld, TheInsertionIsDrivenWithTheRegraspsItsPathNeeds) {
   app::StudySetup setup;
   ConfigErrors errors;
@@ -318,25 +317,29 @@ TEST(RegraspWorld, TheInsertionIsDrivenWithTheRegraspsItsPathNeeds) {
   plan.path.insertion_angle = setup.settings.insertion_angle;
   plan.path.extraction_angle = setup.settings.extraction_angle;
   const double path = plan.path.sweep();
-  app::TrialResult without;
-  setup.settings.insertion_grasp_sweep = 0.0;
-  ASSERT_TRUE(app::run_trial(setup, subject, ParadigmKind::kSupervised, 0, 0, nullptr, &without, &error)) << error;
-  for (double grasp_sweep : {1.0, 0.8}) {
+  const double configured = setup.settings.insertion_grasp_sweep;
+  ASSERT_GT(configured, 0.0);
+  for (double grasp_sweep : {configured, 1.0}) {
     setup.settings.insertion_grasp_sweep = grasp_sweep;
     const int expected = static_cast<int>(std::ceil(path / grasp_sweep)) - 1;
     // Away from a boundary, where the selection's spread of the bite would decide it.
     ASSERT_GT(std::fabs(path / grasp_sweep - std::round(path / grasp_sweep)), 0.1);
     app::TrialResult r;
     ASSERT_TRUE(app::run_trial(setup, subject, ParadigmKind::kSupervised, 0, 0, nullptr, &r, &error)) << error;
-    std::printf("[ figures ] insertion path %.2f rad, grasp sweep %.2f: %d regrasps (closed form %d), insertion "
-                "%.2f s (%.2f s without), %s\n",
-                path, grasp_sweep, r.insertion.regrasps, expected, r.insertion.time_s, without.insertion.time_s,
-                r.failure.c_str());
+    std::printf("[ figures ] stitch %.1f mm, insertion path %.2f rad, grasp sweep %.2f: %d regrasps (closed form %d), "
+                "insertion %.2f s, %s\n",
+                setup.world.tissue.marks_separation_m * 1e3, path, grasp_sweep, r.insertion.regrasps, expected,
+                r.insertion.time_s, r.failure.c_str());
     EXPECT_TRUE(r.insertion.completed) << r.failure;
     EXPECT_EQ(r.insertion.regrasps, expected);
     EXPECT_TRUE(r.passed_through) << r.failure;
-    EXPECT_EQ(r.success, without.success) << r.failure;
-    EXPECT_GT(r.insertion.time_s, without.insertion.time_s);
+    EXPECT_TRUE(r.success) << r.failure;
   }
+  setup.settings.insertion_grasp_sweep = 0.0;
+  app::TrialResult without;
+  ASSERT_TRUE(app::run_trial(setup, subject, ParadigmKind::kSupervised, 0, 0, nullptr, &without, &error)) << error;
+  std::printf("[ figures ] without insertion regrasps: %s, insertion completed %d\n", without.failure.c_str(),
+              without.insertion.completed);
   EXPECT_EQ(without.insertion.regrasps, 0);
+  EXPECT_FALSE(without.success);
 }

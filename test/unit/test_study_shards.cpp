@@ -200,7 +200,7 @@ TEST(ConfigOverrides, SetKeysAsTheFileWouldAndResolvePathsAgainstTheCurrentDirec
   // Without overrides, the file's values.
   Config plain;
   ASSERT_EQ(load_config_with_overrides(kStudyConfig.c_str(), {}, &plain, nullptr, &errors), ConfigLoadFailure::kNone);
-  EXPECT_EQ(plain.sim.marks_separation_m, 0.007);
+  EXPECT_EQ(plain.sim.marks_separation_m, 0.014);
   EXPECT_EQ(plain.study.subjects, 30);
 }
 
