@@ -83,7 +83,13 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
   StitchPlan placed = plan;
   placed.frame = Pose{misplaced.R * start_tip.R, start_tip.p + misplaced.p} * start_tip.inverse() * plan.frame;
   JointVector q1;
-  if (!insertion_start_joints(s.assist, s.arms, placed, &q1, error)) return false;
+  // A selection whose start PSM1 cannot take with its hold (a deep bite's steep entry puts the
+  // wrist at its range's edge for some selections) fails the trial, not the study.
+  std::string unreachable;
+  if (!insertion_start_joints(s.assist, s.arms, placed, &q1, &unreachable)) {
+    result->failure = "PSM1 cannot reach the stitch's start";
+    return true;
+  }
   place(s, kStudyPSM1, q1, 0.0);
 
   // PSM2: open, backed off from where it will take the emerged needle (the plan's end), with a

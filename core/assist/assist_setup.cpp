@@ -47,15 +47,23 @@ bool solve_psm_poses(ArmSet& arms, int psm, const Pose* tip_in_world, int count,
 bool insertion_start_joints(const AssistController& c, ArmSet& arms, const StitchPlan& plan, JointVector* q,
                             std::string* error) {
   const int psm = static_cast<int>(ArmId::kPSM1);
-  *q = JointVector::Zero(arms.model[psm].dof);
-  (*q)[2] = 0.12;  // inserted past the remote centre's safety depth
+  JointVector guess = JointVector::Zero(arms.model[psm].dof);
+  guess[2] = 0.12;  // inserted past the remote centre's safety depth
   // With regrasps every grasp turns the wrist through its share from the same start: the first
-  // share's middle is the middle of the wrist's travel.
+  // share's middle is the middle of the wrist's travel. Solved there first to pick the IK's
+  // branch; when that start does not converge (a deep bite's start can lie at a joint's edge
+  // seen from there), the start pose alone from the guess.
   const double first_share = insertion_segment_sweep(c.settings, plan.path.sweep(), 0.0);
   const NeedlePath first = insertion_segment_path(plan.path, 0.0, first_share);
-  const Pose targets[2] = {jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * first.tip_pose(0.5)),
-                           jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * first.tip_pose(0.0))};
-  return solve_psm_poses(arms, psm, targets, 2, q, error);
+  const Pose start = jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * first.tip_pose(0.0));
+  const Pose targets[2] = {jaw_pose_for_needle_tip(c.needle_grasp[0], plan.frame * first.tip_pose(0.5)), start};
+  *q = guess;
+  if (solve_psm_poses(arms, psm, targets, 2, q, error)) return true;
+  const std::string from_the_middle = *error;
+  *q = guess;
+  if (solve_psm_poses(arms, psm, &start, 1, q, error)) return true;
+  *error = from_the_middle + "; from the start alone: " + *error;
+  return false;
 }
 
 Pose extraction_jaw_in_needle_tip(const NeedleGrasp& grasp, double grasp_angle_rad, double tilt_rad) {

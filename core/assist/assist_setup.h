@@ -26,7 +26,7 @@ bool solve_psm_poses(ArmSet& arms, int psm, const Pose* tip_in_world, int count,
 
 // PSM1's joints with the believed needle tip at the start of `plan`: solved at the middle of the
 // path first (of the first grasp's share with insertion regrasps), so the wrist is mid-range
-// over the sweep one grasp drives.
+// over the sweep one grasp drives; the start pose alone when that does not converge.
 bool insertion_start_joints(const AssistController& controller, ArmSet& arms, const StitchPlan& plan, JointVector* q,
                             std::string* error);
 

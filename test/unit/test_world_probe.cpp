@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -72,7 +74,19 @@ int probe(const std::vector<std::string>& args, std::string* out, std::string* e
   return code;
 }
 
-const std::string kConfig = std::string(SUTURE_SOURCE_DIR) + "/config/study.json";
+// The examples of config/world/ are drawn for 7 mm marks (docs/sim_world.md): the study's phantom
+// with that bite (the study's own is 14 mm, whose exit the example's turn does not carry the tail past).
+std::string seven_mm_config() {
+  std::ifstream in(std::string(SUTURE_SOURCE_DIR) + "/config/study.json");
+  nlohmann::json c = nlohmann::json::parse(in);
+  for (auto& arm : c["arms"]) arm["urdf"] = std::string(SUTURE_SOURCE_DIR) + "/config/" + arm["urdf"].get<std::string>();
+  c["sim"]["phantom"]["marks_separation_m"] = 0.007;
+  const std::string path = testing::TempDir() + "world_probe_7mm.json";
+  std::ofstream(path) << c.dump(2);
+  return path;
+}
+
+const std::string kConfig = seven_mm_config();
 
 TEST(WorldProbe, TheExampleRotationPassesThroughWithoutLateralLoad) {
   std::string out, err;
