@@ -12,13 +12,14 @@
 
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include "app/config_file.h"
 #include "core/assist/assist_controller.h"
 #include "core/assist/assist_setup.h"
-#include "core/config/config.h"
+#include "app/run_config.h"
 #include "core/loop/control_loop.h"
 #include "core/model/kinematics.h"
 #include "hal/fpga/fpga_backend.h"
@@ -45,7 +46,7 @@ void rig_hal_faults(void* context, const hal_fault_report& report);
 // The AssistRig's set-up on the FPGA pair: config/default.json with /hal/backend "fpga" on the
 // board clock, the emulator in lockstep on its own thread, the controller and the loop.
 struct FpgaRig {
-  Config config;
+  RunConfig config;
   ArmSet arms;
   AssistController assist;
   ControlLoop loop;
@@ -100,9 +101,16 @@ struct FpgaRig {
 
   // What the test did to the simulation since the last tick (operator actions, placing an arm)
   // is latched by the boards at the same instant, as the sim backend's next read would show it.
+  // The hand-off of the simulation between the test and the board thread is the emulator's
+  // mutex: republish() takes it before the ticks (the test's writes reach the next cycle), and
+  // the lock after them orders that cycle's writes before the test's reads. In lockstep the
+  // board thread has finished that cycle by then (the loop waited for its clock), so the lock
+  // does not wait; the clock itself cannot serve as the hand-off for ThreadSanitizer, because
+  // the emulator and the backend map the register window at different addresses.
   void run_ms(int ms) {
     emulator->republish();
     loop.run(static_cast<uint64_t>(ms));
+    const std::lock_guard<std::mutex> cycle_done(emulator->lock());
   }
   int64_t now() const { return sim->now_ns(); }
   sim::ScriptedOperator& op() { return sim->scripted_operator(); }
