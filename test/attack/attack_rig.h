@@ -32,95 +32,20 @@
 #include "hal/monotonic_clock.h"
 #include "msgs/auth.h"
 #include "msgs/lcm_bus.h"
+#include "test/support/child_process.h"
 
 using namespace suture;
 using namespace suture::msgs;
 
 namespace {
 
-std::string temp_dir() {
-  static std::string dir;
-  if (dir.empty()) {
-    char pattern[] = "/tmp/suture_attack_XXXXXX";
-    dir = mkdtemp(pattern);
-  }
-  return dir;
-}
+using test_support::Child;
+using test_support::sleep_s;
+using test_support::udpm_unavailable;
+using test_support::wait_until;
 
-std::string url_at(int offset) {
-  const int port = 20000 + (static_cast<int>(getpid()) * 11 + offset) % 30000;
-  return "udpm://239.255.76.67:" + std::to_string(port) + "?ttl=0";
-}
-
-std::string udpm_unavailable(const std::string& url) {
-  if (check_lcm_url(url.c_str(), 500).ok) return "";
-  if (geteuid() == 0) {
-    (void)std::system("ip link set lo multicast on >/dev/null 2>&1; ip route add 224.0.0.0/4 dev lo >/dev/null 2>&1");
-    if (check_lcm_url(url.c_str(), 1000).ok) return "";
-    return "udpm self-test fails on " + url + " even after adding the loopback multicast route";
-  }
-  return "udpm self-test fails on " + url + " and this is not root (docs/lcm.md: multicast route)";
-}
-
-bool wait_until(const std::function<bool()>& done, double timeout_s) {
-  const double end = monotonic_now_s() + timeout_s;
-  while (monotonic_now_s() < end) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return done();
-}
-
-void sleep_s(double s) { std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(s * 1e6))); }
-
-struct Child {
-  pid_t pid = -1;
-  std::string output;
-  bool start(const std::vector<std::string>& args, const std::string& out_path) {
-    output = out_path;
-    pid = fork();
-    if (pid == 0) {
-      FILE* f = std::freopen(out_path.c_str(), "w", stdout);
-      (void)f;
-      dup2(fileno(stdout), 2);
-      std::vector<char*> argv;
-      argv.push_back(const_cast<char*>(SUTURE_BINARY));
-      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(SUTURE_BINARY, argv.data());
-      _exit(127);
-    }
-    return pid > 0;
-  }
-  bool alive() const { return pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
-  int stop(double timeout_s) {
-    if (pid <= 0) return -1;
-    kill(pid, SIGTERM);
-    int status = 0;
-    const double end = monotonic_now_s() + timeout_s;
-    while (monotonic_now_s() < end) {
-      if (waitpid(pid, &status, WNOHANG) == pid) {
-        pid = -1;
-        return status;
-      }
-      sleep_s(0.01);
-    }
-    kill(pid, SIGKILL);
-    waitpid(pid, &status, 0);
-    pid = -1;
-    return -1;
-  }
-  std::string text() const {
-    std::ifstream f(output);
-    return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-  }
-  ~Child() {
-    if (pid > 0) {
-      kill(pid, SIGKILL);
-      waitpid(pid, nullptr, 0);
-    }
-  }
-};
+std::string temp_dir() { return test_support::temp_dir("suture_attack"); }
+std::string url_at(int offset) { return test_support::multicast_test_url(offset, 11); }
 
 // A message as it travelled: bytes (payload + envelope) and when the relay saw it.
 struct Captured {

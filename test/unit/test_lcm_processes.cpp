@@ -35,47 +35,19 @@
 #include "hal/monotonic_clock.h"
 #include "msgs/event_log.h"
 #include "msgs/lcm_bus.h"
+#include "test/support/child_process.h"
 
 using namespace suture;
 using namespace suture::msgs;
 
 namespace {
 
-std::string temp_dir() {
-  static std::string dir;
-  if (dir.empty()) {
-    char pattern[] = "/tmp/suture_lcm_processes_XXXXXX";
-    dir = mkdtemp(pattern);
-  }
-  return dir;
-}
+using test_support::Child;
+using test_support::udpm_unavailable;
+using test_support::wait_until;
 
-std::string unique_url(int offset) {
-  const int port = 20000 + (static_cast<int>(getpid()) * 7 + offset) % 30000;
-  return "udpm://239.255.76.67:" + std::to_string(port) + "?ttl=0";
-}
-
-// udpm works here, or is made to work (root), or the reason it cannot.
-std::string udpm_unavailable(const std::string& url) {
-  if (check_lcm_url(url.c_str(), 500).ok) return "";
-  if (geteuid() == 0) {
-    (void)std::system("ip link set lo multicast on >/dev/null 2>&1; ip route add 224.0.0.0/4 dev lo >/dev/null 2>&1");
-    if (check_lcm_url(url.c_str(), 1000).ok) return "";
-    return "udpm self-test fails on " + url + " even after adding the loopback multicast route";
-  }
-  return "udpm self-test fails on " + url + " and this is not root, so the loopback multicast route "
-         "(ip route add 224.0.0.0/4 dev lo) cannot be added; see docs/lcm.md";
-}
-
-// Polls `done` every 10 ms for up to timeout_s.
-bool wait_until(const std::function<bool()>& done, double timeout_s) {
-  const double end = monotonic_now_s() + timeout_s;
-  while (monotonic_now_s() < end) {
-    if (done()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return done();
-}
+std::string temp_dir() { return test_support::temp_dir("suture_lcm_processes"); }
+std::string unique_url(int offset) { return test_support::multicast_test_url(offset, 7); }
 
 // ---------------------------------------------------------------- log at 1 kHz
 
@@ -191,58 +163,6 @@ TEST(LcmEventLog, OneKilohertzForThreeSecondsHasNoMissingSequenceNumbers) {
 // ---------------------------------------------------------------- two processes
 
 // A child process running `suture ARGS...`, its output in a file.
-struct Child {
-  pid_t pid = -1;
-  std::string output;
-  bool start(const std::vector<std::string>& args, const std::string& out_path) {
-    output = out_path;
-    pid = fork();
-    if (pid == 0) {
-      FILE* f = std::freopen(out_path.c_str(), "w", stdout);
-      (void)f;
-      dup2(fileno(stdout), 2);
-      std::vector<char*> argv;
-      argv.push_back(const_cast<char*>(SUTURE_BINARY));
-      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(SUTURE_BINARY, argv.data());
-      _exit(127);
-    }
-    return pid > 0;
-  }
-  void signal(int sig) const {
-    if (pid > 0) kill(pid, sig);
-  }
-  bool alive() const { return pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
-  // Waits for the exit; returns the status from waitpid, -1 on timeout (then kills it).
-  int wait(double timeout_s) {
-    if (pid <= 0) return -1;
-    int status = 0;
-    const double end = monotonic_now_s() + timeout_s;
-    while (monotonic_now_s() < end) {
-      if (waitpid(pid, &status, WNOHANG) == pid) {
-        pid = -1;
-        return status;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    kill(pid, SIGKILL);
-    waitpid(pid, &status, 0);
-    pid = -1;
-    return -1;
-  }
-  std::string text() const {
-    std::ifstream f(output);
-    return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-  }
-  ~Child() {
-    if (pid > 0) {
-      kill(pid, SIGCONT);
-      kill(pid, SIGKILL);
-      waitpid(pid, nullptr, 0);
-    }
-  }
-};
 
 struct Sample {
   double wall;        // s, steady clock at reception
