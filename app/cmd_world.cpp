@@ -217,7 +217,7 @@ int world_command(int argc, char** argv) {
     row.phase = sim::needle_phase_name(n.phase);
     row.split = world.needle_force_split();
     row.embedded_m = n.inserted_length_m;
-    row.channel_deviation_m = n.channel_deviation_m;
+    row.channel_deviation_m = world.needle_channel_deviation_m();
     row.tip_deflection_m = n.tip_deflection_m;
     row.strain_energy_j = n.strain_energy_j;
     row.roof_load_n = n.roof_load_n;

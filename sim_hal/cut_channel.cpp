@@ -24,7 +24,10 @@ void CutChannel::record(const Vec3& p) {
   }
   points_[count_++] = p;
   const int k = count_ - 2;  // the segment the new point closes
-  if (k >= 0 && (points_[k + 1] - points_[k]).squaredNorm() >= kDegenerateSegment_m2) {
+  if (k < 0) return;
+  segment_[k] = points_[k + 1] - points_[k];
+  segment_length_sq_[k] = segment_[k].squaredNorm();
+  if (segment_length_sq_[k] >= kDegenerateSegment_m2) {
     if (first_solid_recorded_ < 0) first_solid_recorded_ = k;
     last_solid_recorded_ = k;
   }
@@ -33,7 +36,7 @@ void CutChannel::record(const Vec3& p) {
 void CutChannel::rescan_recorded() {
   first_solid_recorded_ = last_solid_recorded_ = -1;
   for (int k = 0; k + 1 < count_; ++k) {
-    if ((points_[k + 1] - points_[k]).squaredNorm() < kDegenerateSegment_m2) continue;
+    if (segment_length_sq_[k] < kDegenerateSegment_m2) continue;
     if (first_solid_recorded_ < 0) first_solid_recorded_ = k;
     last_solid_recorded_ = k;
   }
@@ -115,22 +118,35 @@ Vec3 CutChannel::deviation(const Vec3& p, const Vec3& fallback_direction, Vec3* 
   double best_distance_sq = unbounded;
   Vec3 best_deviation = Vec3::Zero();
   int best_segment = begin;
+  bool found = false;
+  // The live front's segment (k = count_ - 1, when the front is a vertex of its own) is not
+  // recorded; every other one is read from the record.
+  const int front_segment = count_ - 1;
+  const Vec3 front_vector = front_ - points_[front_segment];
+  const double front_length_sq = front_vector.squaredNorm();
   for (int k = begin; k <= end; ++k) {
-    const Vec3 segment = vertex(k + 1) - vertex(k);
-    const double length_sq = segment.squaredNorm();
+    const bool live = k == front_segment;
+    const Vec3& segment = live ? front_vector : segment_[k];
+    const double length_sq = live ? front_length_sq : segment_length_sq_[k];
     if (length_sq < kDegenerateSegment_m2) continue;
-    double t = (p - vertex(k)).dot(segment) / length_sq;
+    const Vec3& start = points_[k];
+    double t = (p - start).dot(segment) / length_sq;
     // Only an open channel's last segment runs on past its end: the tip may be up to a spacing
     // ahead of the last vertex. Nothing was cut before the entry or beyond the exit.
     t = std::clamp(t, 0.0, k == last && !closed_ ? unbounded : 1.0);
-    const Vec3 deviation = p - (vertex(k) + t * segment);
+    const Vec3 deviation = p - (start + t * segment);
     const double distance_sq = deviation.squaredNorm();
     if (distance_sq < best_distance_sq) {
       best_distance_sq = distance_sq;
       best_deviation = deviation;
       best_segment = k;
-      *direction = segment / std::sqrt(length_sq);
+      found = true;
     }
+  }
+  if (found) {
+    const bool live = best_segment == front_segment;
+    const Vec3& segment = live ? front_vector : segment_[best_segment];
+    *direction = segment / std::sqrt(live ? front_length_sq : segment_length_sq_[best_segment]);
   }
   if (segment_hint != nullptr) *segment_hint = best_segment;
   return best_deviation;

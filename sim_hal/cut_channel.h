@@ -60,6 +60,10 @@ class CutChannel {
   void rescan_recorded();
 
   Vec3 points_[kMaxChannelPoints];
+  // The recorded segments k (points k to k + 1, k + 1 < count_) and their squared lengths, kept
+  // as record() closes them: deviation() visits each segment for several needle samples a step.
+  Vec3 segment_[kMaxChannelPoints];
+  double segment_length_sq_[kMaxChannelPoints] = {};
   int count_ = 0;
   bool full_ = false;
   bool closed_ = false;   // closed at the exit point

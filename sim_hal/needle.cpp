@@ -24,6 +24,7 @@ void NeedleModel::configure(const NeedleParams& params, const TissueMaterial& ma
   law_ = derive_needle_tissue_law(material, params);
   block_ = block;
   state_ = NeedleState{};
+  body_evaluated_ = false;
   friction_.configure(law_.stick_n_per_m2, params_.friction_static_n_per_m,
                       params_.friction_kinetic_n_per_m, params_.stick_velocity_m_per_s);
   channel_.set_spacing(params_.channel_spacing_m);
@@ -436,15 +437,28 @@ void NeedleModel::accumulate_body_forces(const Vec3& reference_point, const Vec3
   state_.roof_load_n = roof;
   state_.roof_capacity_n = law_.roof_tear_n_per_m * state_.inserted_length_m;
 
+  body_evaluated_ = true;
+  evaluated_pose_ = pose;
+  evaluated_from_rad_ = from;
+  evaluated_to_rad_ = to;
+}
+
+double NeedleModel::channel_deviation_m() const {
+  if (!body_evaluated_) return 0.0;
   // How far the cut channel strays from the needle's circle, over the embedded part.
+  const Pose& pose = evaluated_pose_;
+  const double from = evaluated_from_rad_, to = evaluated_to_rad_;
   double channel_deviation = 0.0;
   for (int i = 0; i < channel_.vertex_count(); ++i) {
     const Vec3 q = pose.R.transpose() * (channel_.vertex(i) - pose.p);
-    const double angle = angle_on_needle(channel_.vertex(i), 0.5 * (from + to));
+    double angle = std::atan2(q.z(), q.x());  // angle_on_needle() at the evaluated pose
+    const double previous = 0.5 * (from + to);
+    while (angle - previous > M_PI) angle -= 2.0 * M_PI;
+    while (angle - previous < -M_PI) angle += 2.0 * M_PI;
     if (angle < from - 1e-9 || angle > to + 1e-9) continue;
     channel_deviation = std::max(channel_deviation, (q - point_local(angle)).norm());
   }
-  state_.channel_deviation_m = channel_deviation;
+  return channel_deviation;
 }
 
 void NeedleModel::check_roof() {
@@ -485,7 +499,7 @@ void NeedleModel::step(const Pose& needle_world, const Vec3& reference_point,
   state_.inserted_length_m = 0.0;
   state_.max_lateral_deviation_m = 0.0;
   state_.tip_deflection_m = 0.0;
-  state_.channel_deviation_m = 0.0;
+  body_evaluated_ = false;
   state_.strain_energy_j = 0.0;
   state_.roof_load_n = 0.0;
   state_.roof_capacity_n = 0.0;

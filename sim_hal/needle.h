@@ -127,10 +127,9 @@ struct NeedleState {
   double peak_surface_force_n = 0.0;   // largest puncture resistance of this stitch
   int channel_point_count = 0;     // recorded channel points (the live front not counted)
   bool channel_full = false;       // the channel reached kMaxChannelPoints; later points dropped
-  // The tip's sideways deflection from the crack front (ahead of the cut), and the largest
-  // distance of the channel from the needle's arc over the embedded part.
+  // The tip's sideways deflection from the crack front (ahead of the cut). (The channel's
+  // distance from the needle's arc is NeedleModel::channel_deviation_m(), computed on request.)
   double tip_deflection_m = 0.0;
-  double channel_deviation_m = 0.0;
   // 1/2 integral of k_w |delta|^2 ds over the embedded body: the tissue's strain energy.
   double strain_energy_j = 0.0;
   // The roof: outward load of the body on it, and what it holds (tears at or above).
@@ -185,6 +184,11 @@ class NeedleModel {
 
   const NeedleState& state() const { return state_; }
   const CutChannel& channel() const { return channel_; }
+  // The largest distance of the cut channel's vertices from the needle's arc, over the part of
+  // the arc embedded at the last step (0 when that step had no embedded arc). A diagnostic the
+  // forces do not use: evaluated when asked (one atan2 and one sincos per channel vertex, up to
+  // kMaxChannelPoints), not at every step.
+  double channel_deviation_m() const;
 
  private:
   void start_stitch(const Vec3& contact_point, const Vec3& normal);
@@ -223,6 +227,11 @@ class NeedleModel {
   Vec3 exit_normal_world_ = Vec3::UnitZ();     // outward normal of the face the tip tents
   Vec3 exit_origin_world_ = Vec3::Zero();      // where the tip reached it from inside
   int channel_points_before_exit_ = 0;
+  // The embedded arc the last step's body forces were evaluated on, for channel_deviation_m().
+  bool body_evaluated_ = false;
+  Pose evaluated_pose_;
+  double evaluated_from_rad_ = 0.0;
+  double evaluated_to_rad_ = 0.0;
 };
 
 }  // namespace suture::sim

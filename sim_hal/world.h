@@ -152,6 +152,8 @@ class World {
   TrocarReading trocar(int psm) const;
 
   const NeedleState& needle() const { return needle_.state(); }
+  // The cut channel's largest distance from the needle's arc at the last step (on request).
+  double needle_channel_deviation_m() const { return needle_.channel_deviation_m(); }
   const NeedleForceSplit& needle_force_split() const { return force_split_; }
   // Scripted set-up and failure injection ("needle displaced in the gripper"): PSM psm now
   // holds the needle with needle_in_tip (needle frame in its tool-tip frame); the needle moves

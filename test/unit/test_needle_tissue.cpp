@@ -197,6 +197,8 @@ TEST(NeedleTissue, RigidOffsetLoadsTheBodyAsAWinklerFoundation) {
         EXPECT_NEAR(n.strain_energy_j, 0.5 * k * delta * delta * embedded,
                     0.02 * 0.5 * k * delta * delta * embedded);
         EXPECT_NEAR(n.tip_lateral_force_world.norm(), b.law().tip_lateral_n_per_m * delta, 1e-9);
+        // The channel stayed on the needle's old circle: each of its points is delta off the arc.
+        EXPECT_NEAR(fresh.model.channel_deviation_m(), delta, 0.02 * delta) << delta;
       }
     }
   }
@@ -528,12 +530,15 @@ TEST(NeedleTissue, TheWorldsForceSplitAddsUpToTheNeedlesLoad) {
 
 
 namespace suture::sim {
-// The channel's nearest-segment lookup keeps the range of its solid (non-degenerate) segments as
-// points are recorded; checked against a plain scan of every segment of the polyline through a
-// history with a front level with its last point, a front a hair beyond it, a turned front and
-// an exit that drops points.
+// The channel's nearest-segment lookup keeps the range of its solid (non-degenerate) segments and
+// the segments themselves as points are recorded; checked (the deviation and the nearest
+// segment's direction) against a plain scan of every segment of the polyline through a history
+// with a front level with its last point, a front a hair beyond it, a turned front and an exit
+// that drops points.
 TEST(CutChannel, DeviationIsTheNearestPointOfThePolylineThroughTheChannelsHistory) {
-  auto scanned = [](const CutChannel& c, const Vec3& p, const Vec3& fallback) {
+  Vec3 scanned_direction;
+  auto scanned = [&scanned_direction](const CutChannel& c, const Vec3& p, const Vec3& fallback) {
+    scanned_direction = fallback;
     const int n = c.vertex_count();
     int last = -1;
     for (int k = 0; k + 1 < n; ++k) {
@@ -554,6 +559,7 @@ TEST(CutChannel, DeviationIsTheNearestPointOfThePolylineThroughTheChannelsHistor
       if (d.squaredNorm() < best) {
         best = d.squaredNorm();
         nearest = d;
+        scanned_direction = (b - a).normalized();
       }
     }
     return nearest;
@@ -574,6 +580,7 @@ TEST(CutChannel, DeviationIsTheNearestPointOfThePolylineThroughTheChannelsHistor
       Vec3 direction;
       const Vec3 got = c.deviation(p, fallback, &direction);
       EXPECT_LT((got - scanned(c, p, fallback)).norm(), 1e-15) << "after " << c.recorded_count() << " points";
+      EXPECT_LT((direction - scanned_direction).norm(), 1e-12) << "after " << c.recorded_count() << " points";
       ++checks;
     }
   };
