@@ -243,7 +243,8 @@ void slave_position(AssistController& c, int pair, const Vec6* twist_world, doub
   SlaveIkOutput result;
   const Vec6 twist_base =
       twist_world ? twist_world_to_base(c.arms->base_in_world[a], *twist_world) : Vec6(Vec6::Zero());
-  slave_ik_step(c.ik[pair], model, c.arms->workspace[a], c.reading[a].q, twist_base, twist_world ? jaw_rate : 0.0,
+  // The set-point's kinematics: the collision monitor placed it last tick when it went out.
+  slave_ik_step(c.ik[pair], model, c.collision.kinematics[pair], c.reading[a].q, twist_base, twist_world ? jaw_rate : 0.0,
                 c.dt, result);
   out.mode = HAL_MODE_POSITION;
   out.amplifier_enable = 1;
@@ -667,6 +668,9 @@ void check_commands(AssistController& c, const hal_input_frame& in, hal_output_f
   // The monitor's state is this controller's own, also in a copy of it (the benchmark's replays).
   if (c.limits.collision.limit_frame) c.limits.collision.context = &c.collision;
   c.limits.plausibility = &c.plausibility;
+  // The PSMs' tool tips at q_c: the monitor has just placed q_c in its kinematics (or will not,
+  // when it is off: the memos are the tips' own then).
+  for (int pair = 0; pair < kPairCount; ++pair) c.plausibility.tip_kinematics[slave_of(pair)] = &c.collision.kinematics[pair];
   t.safety = run_safety_stage(c.limits, t.commands_finite, in, out);
   if (t.safety.findings & kSafetyRefusedImplausible) {
     t.faults |= kAssistFaultImplausible;

@@ -153,12 +153,14 @@ void slave_ik_release(SlaveIk& ik) {
   ik.ramping = true;
 }
 
-void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, const JointVector& q_measured,
-                   const Vec6& twist_base, double jaw_rate, double dt, SlaveIkOutput& out) {
+namespace {
+
+// The step after the set-point's forward kinematics (ws holds those of ik.setpoint).
+void step_at_setpoint(SlaveIk& ik, const RobotModel& model, const ModelWorkspace& ws, const JointVector& q_measured,
+                      const Vec6& twist_base, double jaw_rate, double dt, SlaveIkOutput& out) {
   const SlaveIkParams& p = ik.params;
   const int n = model.dof;
   const int ins = p.insertion_joint;
-  if (!ik.initialized || ik.setpoint.size() != n) slave_ik_reset(ik, q_measured);
 
   out.velocity.setZero(n);
   out.limited_joints = 0;
@@ -181,7 +183,6 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
   if (out.tracking_error) ++ik.tracking_error_ticks;
 
   const JointVector& qs = ik.setpoint;
-  forward_kinematics(model, ws, qs);
   const Vec3 shaft_axis = ws.body_pose[ins].R * model.axis[ins];
   out.shaft_depth = ws.body_pose[p.shaft_end_joint].p.dot(shaft_axis);
   out.tip_depth = frame_pose(model, ws, ik.tip_frame).p.dot(shaft_axis);
@@ -311,6 +312,22 @@ void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, con
   }
   ik.velocity = out.velocity;
   out.setpoint = ik.setpoint;
+}
+
+}  // namespace
+
+void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, const JointVector& q_measured,
+                   const Vec6& twist_base, double jaw_rate, double dt, SlaveIkOutput& out) {
+  if (!ik.initialized || ik.setpoint.size() != model.dof) slave_ik_reset(ik, q_measured);
+  forward_kinematics(model, ws, ik.setpoint);
+  step_at_setpoint(ik, model, ws, q_measured, twist_base, jaw_rate, dt, out);
+}
+
+void slave_ik_step(SlaveIk& ik, const RobotModel& model, KinematicsMemo& kinematics, const JointVector& q_measured,
+                   const Vec6& twist_base, double jaw_rate, double dt, SlaveIkOutput& out) {
+  if (!ik.initialized || ik.setpoint.size() != model.dof) slave_ik_reset(ik, q_measured);
+  const ModelWorkspace& ws = kinematics_at(kinematics, model, ik.setpoint);
+  step_at_setpoint(ik, model, ws, q_measured, twist_base, jaw_rate, dt, out);
 }
 
 }  // namespace suture

@@ -46,6 +46,7 @@
 #include <cstdint>
 
 #include "core/model/model.h"
+#include "core/robot/kinematics_memo.h"
 
 namespace suture {
 
@@ -121,6 +122,10 @@ void slave_ik_release(SlaveIk& ik);
 
 // One period: twist of the tool tip in the PSM base frame, jaw rate (rad/s), dt (s).
 void slave_ik_step(SlaveIk& ik, const RobotModel& model, ModelWorkspace& ws, const JointVector& q_measured,
+                   const Vec6& twist_base, double jaw_rate, double dt, SlaveIkOutput& out);
+// The same with the set-point's kinematics asked of a memo (the assist: the collision monitor's,
+// which placed the set-point that went out last tick, so the step usually reuses that pass).
+void slave_ik_step(SlaveIk& ik, const RobotModel& model, KinematicsMemo& kinematics, const JointVector& q_measured,
                    const Vec6& twist_base, double jaw_rate, double dt, SlaveIkOutput& out);
 
 // A world-frame twist of a point in the base frame's axes (same reference point): both parts rotate.

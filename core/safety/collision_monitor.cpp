@@ -10,6 +10,7 @@
 
 #include "core/model/kinematics.h"
 #include "core/safety/ccd_vec.h"
+#include "core/safety/collision_bounds.h"
 
 namespace suture {
 namespace {
@@ -78,13 +79,24 @@ const char* kArmNames[kCollisionArms] = {"PSM1", "PSM2"};
 void place_capsules(CollisionMonitorState& m, const JointVector q[kCollisionArms]) {
   for (int a = 0; a < kCollisionArms; ++a) {
     const RobotModel& model = *m.model[a];
-    forward_kinematics(model, m.workspace[a], q[a]);
+    const ModelWorkspace& ws = kinematics_at(m.kinematics[a], model, q[a]);
     for (int k = 0; k < model.capsule_count; ++k) {
       const CollisionCapsule& c = model.capsule[k];
-      const Pose body = m.base_in_world[a] * (c.body >= 0 ? m.workspace[a].body_pose[c.body] : Pose::identity());
+      const Pose body = m.base_in_world[a] * (c.body >= 0 ? ws.body_pose[c.body] : Pose::identity());
       m.capsule[a][k] = WorldCapsule{body * c.start, body * c.end, c.radius};
     }
   }
+}
+
+// Where the closed-form bounds (core/safety/collision_bounds.h) leave the answer to libccd: within
+// 1 um of the threshold, far wider than the bounds' rounding (1e-15 m at these sizes) and MPR's
+// tolerance (1e-10 m), so that outside it both give the same answer and the narrow phase is
+// asked only where it was needed before.
+constexpr double kBoundBand = 1e-6;
+
+bool bound_decided(CollisionMonitorState& m, bool within) {
+  ++m.bound_decisions;
+  return within;
 }
 
 // Closed form: the lower end's signed height above the plane, less the radius.
@@ -106,6 +118,11 @@ bool capsule_within_box(CollisionMonitorState& m, const WorldCapsule& a, const V
     if (!(shrunk.half_extents.minCoeff() > 0.0)) return false;
     swept.radius = 0.0;
   }
+  // The swept capsule meets the box when the segment's signed distance to it is under the
+  // swept radius; the closed-form bounds settle that unless it is within kBoundBand.
+  const DistanceBounds d = segment_box_distance_bounds(a.start, a.end, shrunk.center, shrunk.rotation, shrunk.half_extents);
+  if (m.closed_form_bounds && d.lower - swept.radius >= kBoundBand) return bound_decided(m, false);
+  if (m.closed_form_bounds && d.upper - swept.radius < -kBoundBand) return bound_decided(m, true);
   ++m.narrow_phase_tests;
   return shapes_intersect(CcdShape{&swept, nullptr, ma}, CcdShape{nullptr, &shrunk, box.center});
 }
@@ -129,6 +146,9 @@ bool pair_within(CollisionMonitorState& m, const CollisionPair& p, double thresh
     if (!(sweep > 0.0)) return false;
     const Vec3 mb = capsule_middle(b);
     if ((mb - ma).norm() - capsule_reach(a) - capsule_reach(b) >= threshold) return false;
+    const DistanceBounds d = segment_segment_distance_bounds(a.start, a.end, b.start, b.end);
+    if (m.closed_form_bounds && d.lower - sweep >= kBoundBand) return bound_decided(m, false);
+    if (m.closed_form_bounds && d.upper - sweep < -kBoundBand) return bound_decided(m, true);
     ++m.narrow_phase_tests;
     const WorldCapsule swept{a.start, a.end, sweep}, segment{b.start, b.end, 0.0};
     return shapes_intersect(CcdShape{&swept, nullptr, ma}, CcdShape{&segment, nullptr, mb});
@@ -281,6 +301,7 @@ bool collision_monitor_init(CollisionMonitorState& m, const RobotModel& psm1, co
   m.base_in_world[1] = psm2_base;
   m.pair_count = 0;
   m.narrow_phase_tests = 0;
+  m.bound_decisions = 0;
   if (!settings.enabled) return true;
   if (!(settings.hard_limit_m <= settings.margin_m)) {
     *error = "/safety/collision: the hard limit is above the margin";

@@ -22,8 +22,11 @@
 // overlapped slightly, which put bisected distances up to 1 mm too far (test_collision_distance's
 // random pairs, 28 failures; the reason inside libccd not traced). Not a penetration query
 // either: EPA allocates, and MPR's depth is along a direction guessed from the shapes' centres.
-// A cheap bounding-sphere test first skips pairs that are far; a half-space has no support
-// function and needs none: its distance is closed-form. The distance a fault publishes is found by bisection of t (to
+// A cheap bounding-sphere test first skips pairs that are far; then closed-form bounds decide
+// every pair whose distance is more than 1 um from the threshold (two segments' distance exactly,
+// a segment and a box between its bounding box's gap and its points' depths:
+// core/safety/collision_bounds.h), and libccd answers only the rest, as it answered them before.
+// A half-space has no support function and needs none: its distance is closed-form. The distance a fault publishes is found by bisection of t (to
 // kCollisionDistanceResolution), down to the deepest overlap the pair can have.
 //
 // Every tick (collision_limit_frame, the hook's limit_frame):
@@ -60,6 +63,7 @@
 #include <string>
 
 #include "core/model/model.h"
+#include "core/robot/kinematics_memo.h"
 #include "core/safety/command_safety.h"
 #include "hal/hal.h"
 
@@ -132,7 +136,10 @@ struct CollisionPair {
 struct CollisionMonitorState {
   CollisionSettings settings;
   const RobotModel* model[kCollisionArms] = {};
-  ModelWorkspace workspace[kCollisionArms];  // its own: the estimation's are this tick's measurement
+  // Its own kinematics (the estimation's are this tick's measurement). The assist lends them to
+  // the plausibility check's tool tips and the slave IK, which ask for the same q_c
+  // (core/robot/kinematics_memo.h).
+  KinematicsMemo kinematics[kCollisionArms];
   Pose base_in_world[kCollisionArms];
   int hal_arm[kCollisionArms] = {HAL_ARM_PSM1, HAL_ARM_PSM2};
   WorldBox box[kMaxCollisionRegions];
@@ -147,6 +154,8 @@ struct CollisionMonitorState {
   bool handover = false;  // collision_set_handover: the hand-over pairs use the hand-over limits
   WorldCapsule capsule[kCollisionArms][kMaxCapsules];  // scratch: the capsules of the last evaluation
   uint64_t narrow_phase_tests = 0;  // libccd calls so far (the bench checks that they ran)
+  uint64_t bound_decisions = 0;     // pairs the closed-form bounds decided before libccd
+  bool closed_form_bounds = true;   // false: libccd decides every pair (the tests' reference)
 };
 
 // Start-up: the pairs of the two PSMs' models (arm set order PSM1, PSM2), their mounts and the

@@ -35,26 +35,30 @@ void found(PlausibilityFinding* f, PlausibilityQuantity q, int arm, int axis, do
 }
 
 // The tool tip (world) and the shaft end's depth at q.
-void tool_state(const ArmPlausibility& arm, ModelWorkspace& ws, const JointVector& q, Vec3* tip, double* depth) {
-  forward_kinematics(*arm.model, ws, q);
-  *tip = arm.base_in_world * frame_pose(*arm.model, ws, arm.tip_frame).p;
+void tool_state(const ArmPlausibility& arm, ModelWorkspace& ws, KinematicsMemo* memo, const JointVector& q, Vec3* tip,
+                double* depth) {
+  const ModelWorkspace* at_q = &ws;
+  if (memo) at_q = &kinematics_at(*memo, *arm.model, q);
+  else forward_kinematics(*arm.model, ws, q);
+  *tip = arm.base_in_world * frame_pose(*arm.model, *at_q, arm.tip_frame).p;
   *depth = arm.insertion_joint >= 0 ? q[arm.insertion_joint] + arm.shaft_offset : 0.0;
 }
 
 // The measured tool tip (world) into p.measured_tip.
-void measured_tip(const ArmPlausibility& arm, ModelWorkspace& ws, const hal_arm_input& measured, PredictedMotion& p) {
+void measured_tip(const ArmPlausibility& arm, ModelWorkspace& ws, KinematicsMemo* memo, const hal_arm_input& measured,
+                  PredictedMotion& p) {
   const int n = arm.model->dof;
   JointVector q(n);
   for (int i = 0; i < n; ++i) q[i] = measured.position[i];
   double depth = 0.0;
-  tool_state(arm, ws, q, &p.measured_tip, &depth);
+  tool_state(arm, ws, memo, q, &p.measured_tip, &depth);
 }
 
-bool check_arm(const ArmPlausibility& arm, ModelWorkspace& ws, double dt, int a, const hal_arm_input& measured,
-               const hal_arm_output& command, const double* reference_velocity, PlausibilityPeaks& peak,
-               PlausibilityFinding* finding) {
+bool check_arm(const ArmPlausibility& arm, ModelWorkspace& ws, KinematicsMemo* memo, double dt, int a,
+               const hal_arm_input& measured, const hal_arm_output& command, const double* reference_velocity,
+               PlausibilityPeaks& peak, PlausibilityFinding* finding) {
   PredictedMotion p;
-  if (!predict_next_tick(arm, ws, dt, measured, command, reference_velocity, p, false)) return true;
+  if (!predict_next_tick(arm, ws, dt, measured, command, reference_velocity, p, false, memo)) return true;
   for (int i = 0; i < arm.dof; ++i) {
     if (i == arm.skip_axis) continue;
     const double v = p.velocity[i], v0 = measured.velocity[i];
@@ -85,7 +89,7 @@ bool check_arm(const ArmPlausibility& arm, ModelWorkspace& ws, double dt, int a,
       double bound = 0.0, unused = 0.0;
       const double out = outside(p.tip[k], arm.workspace_min[k], arm.workspace_max[k], &bound);
       if (out > 0.0 && !measured_known) {  // only then does the measured tip matter: its forward kinematics
-        measured_tip(arm, ws, measured, p);
+        measured_tip(arm, ws, memo, measured, p);
         measured_known = true;
       }
       if (out > 0.0 && out > outside(p.measured_tip[k], arm.workspace_min[k], arm.workspace_max[k], &unused)) {
@@ -145,7 +149,7 @@ void add_tool_limits(ArmPlausibility& arm, int tip_frame, const Pose& base_in_wo
 
 bool predict_next_tick(const ArmPlausibility& arm, ModelWorkspace& ws, double dt, const hal_arm_input& measured,
                        const hal_arm_output& command, const double* reference_velocity, PredictedMotion& p,
-                       bool with_measured_tip) {
+                       bool with_measured_tip, KinematicsMemo* tip_kinematics) {
   const int n = arm.model->dof;
   if (n > HAL_MAX_AXES || !(dt > 0.0)) return false;
   JointVector q(n), qd(n);
@@ -196,8 +200,8 @@ bool predict_next_tick(const ArmPlausibility& arm, ModelWorkspace& ws, double dt
   p.has_tip = arm.tip_frame >= 0;
   p.has_depth = arm.insertion_joint >= 0 && arm.insertion_joint < n;
   if (p.has_tip) {
-    if (with_measured_tip) tool_state(arm, ws, q, &p.measured_tip, &p.measured_depth);
-    tool_state(arm, ws, p.position, &p.tip, &p.depth);
+    if (with_measured_tip) tool_state(arm, ws, tip_kinematics, q, &p.measured_tip, &p.measured_depth);
+    tool_state(arm, ws, tip_kinematics, p.position, &p.tip, &p.depth);
     p.measured_depth = p.has_depth ? q[arm.insertion_joint] + arm.shaft_offset : 0.0;
   } else if (p.has_depth) {
     p.measured_depth = q[arm.insertion_joint] + arm.shaft_offset;
@@ -215,7 +219,7 @@ bool check_plausibility(PlausibilityCheck& check, const hal_input_frame& in, con
     if (!arm.present || !arm.model) continue;
     const hal_command_mode mode = out.arm[a].mode;
     const bool has_reference = check.reference_mode[a] == mode && (mode == HAL_MODE_POSITION || mode == HAL_MODE_VELOCITY);
-    if (!check_arm(arm, check.workspace[a], check.dt, a, in.arm[a], out.arm[a],
+    if (!check_arm(arm, check.workspace[a], check.tip_kinematics[a], check.dt, a, in.arm[a], out.arm[a],
                    has_reference ? check.reference_velocity[a] : nullptr, check.peak[a], finding)) {
       if (finding && finding->axis >= 0 && finding->quantity != PlausibilityQuantity::kWorkspace) {
         finding->prismatic = arm.model->type[finding->axis] == JointType::kPrismatic;

@@ -34,6 +34,7 @@
 
 #include "core/config/config.h"
 #include "core/model/model.h"
+#include "core/robot/kinematics_memo.h"
 #include "hal/hal.h"
 
 namespace suture {
@@ -92,6 +93,9 @@ struct PlausibilityCheck {
   double dt = 0.001;  // the tick the motion is predicted over, s
   ArmPlausibility arm[HAL_ARM_COUNT];
   ModelWorkspace workspace[HAL_ARM_COUNT];  // scratch of the prediction, the check's own
+  // Where an arm's tool tip kinematics are asked (nullptr: in workspace[a]). The assist lends the
+  // collision monitor's memos: the monitor has just placed the same commanded q.
+  KinematicsMemo* tip_kinematics[HAL_ARM_COUNT] = {};
   // The previous frame's commanded velocities (the servo's reference), per arm; mode 0: none.
   hal_command_mode reference_mode[HAL_ARM_COUNT] = {};
   double reference_velocity[HAL_ARM_COUNT][HAL_MAX_AXES] = {};
@@ -130,9 +134,11 @@ struct PredictedMotion {
 // reference_velocity: the previous command's velocities (position and velocity modes), or
 // nullptr: the measured ones. with_measured_tip false leaves measured_tip unset: the check
 // computes it (a forward kinematics) only when the predicted tip is outside the workspace.
+// tip_kinematics: the tips' kinematics through this memo instead of ws (ws then only for the
+// dynamics of effort mode).
 bool predict_next_tick(const ArmPlausibility& arm, ModelWorkspace& ws, double dt, const hal_arm_input& measured,
                        const hal_arm_output& command, const double* reference_velocity, PredictedMotion& out,
-                       bool with_measured_tip = true);
+                       bool with_measured_tip = true, KinematicsMemo* tip_kinematics = nullptr);
 
 // Checks every present arm of `out`; true when all are plausible, else false with the first
 // finding. Remembers the frame's commanded velocities as the next tick's reference.

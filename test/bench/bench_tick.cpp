@@ -457,6 +457,7 @@ bool time_collision(const Recording& rec, std::vector<bench::Figure>* figures, s
     ns.reserve(static_cast<size_t>(kFrames) * kPasses);
     int outcomes = 0;
     const uint64_t tests0 = monitor.narrow_phase_tests;
+    const uint64_t bounds0 = monitor.bound_decisions;
     for (int pass = -1; pass < kPasses; ++pass) {
       const test_support::AllocationScope scope;
       for (int f = 0; f < kFrames; ++f) {
@@ -482,6 +483,8 @@ bool time_collision(const Recording& rec, std::vector<bench::Figure>* figures, s
     }
     figures->push_back({name + ".narrow_phase_per_check", "count",
                         static_cast<double>(monitor.narrow_phase_tests - tests0) / checks, "", NAN, NAN});
+    figures->push_back({name + ".bound_decided_per_check", "count",
+                        static_cast<double>(monitor.bound_decisions - bounds0) / checks, "", NAN, NAN});
     figures->push_back({name + ".scaled_or_refused", "count", static_cast<double>(outcomes), "", NAN, NAN});
     const double expected = set.every_frame_scaled ? checks : 0.0;
     if (static_cast<double>(outcomes) != expected) {
@@ -514,6 +517,8 @@ bool time_plausibility(const std::vector<Recording>& recordings, std::vector<ben
     for (int f = 0; f < kFrames; ++f) assist_tick(work.get(), rec.frames[f], outs[f]);
     for (int pass = -1; pass < kPasses; ++pass) {
       check = rec.snapshot->plausibility;
+      // Alone: the tool tips in its own workspaces (in the tick it asks the monitor's kinematics).
+      for (KinematicsMemo*& memo : check.tip_kinematics) memo = nullptr;
       const test_support::AllocationScope scope;
       for (int f = 0; f < kFrames; ++f) {
         PlausibilityFinding finding;
