@@ -375,20 +375,24 @@ void time_parts(AssistController& c, const hal_input_frame& in, hal_output_frame
 constexpr double kCollisionGoalMedianNs = 3000.0;
 constexpr double kCollisionGoalP99Ns = 6000.0;
 
-// The first theta from 0.5 rad (PSM1 outer_yaw -theta, PSM2 +theta, insertion `insertion`) at
-// which some pair is under `distance`.
-double theta_at_distance(CollisionMonitorState& monitor, int dof, double insertion, double distance) {
+// The theta nearest 0 (PSM1 outer_yaw -theta, PSM2 +theta, insertion `insertion`) at which some
+// pair is under `distance`, searched towards +-`limit` on both sides (which side brings the PSMs
+// together depends on their mounts: with config/default.json's of session 10 the negative one,
+// near -0.25 rad; the positive side does not come within 4.5 mm before the joint limit). NAN when
+// neither does.
+double theta_at_distance(CollisionMonitorState& monitor, int dof, double insertion, double distance, double limit) {
   JointVector q[kCollisionArms];
-  double theta = 0.5;
-  for (; theta < 1.2; theta += 1e-5) {
-    for (int a = 0; a < kCollisionArms; ++a) {
-      q[a] = JointVector::Zero(dof);
-      q[a][0] = a == 0 ? -theta : theta;
-      q[a][2] = insertion;
+  for (double magnitude = 0.0; magnitude < limit; magnitude += 1e-5) {
+    for (double theta : {magnitude, -magnitude}) {
+      for (int a = 0; a < kCollisionArms; ++a) {
+        q[a] = JointVector::Zero(dof);
+        q[a][0] = a == 0 ? -theta : theta;
+        q[a][2] = insertion;
+      }
+      if (!collision_all_clear(monitor, q, distance, nullptr)) return theta;
     }
-    if (!collision_all_clear(monitor, q, distance, nullptr)) break;
   }
-  return theta;
+  return NAN;
 }
 
 // Frames with both PSMs measured at outer_yaw -+theta(f) and commanded `step` rad closer each.
@@ -425,13 +429,21 @@ bool time_collision(const Recording& rec, std::vector<bench::Figure>* figures, s
   }
   const int dof = rig.arms.model[HAL_ARM_PSM1].dof;
   constexpr double kCloseInsertion = 0.10;
-  const double near = theta_at_distance(monitor, dof, kCloseInsertion, 0.0045);
-  const double scaling_theta = theta_at_distance(monitor, dof, kCloseInsertion, 0.0033);
+  const double limit = rig.arms.model[HAL_ARM_PSM1].position_max[0];
+  const double near = theta_at_distance(monitor, dof, kCloseInsertion, 0.0045, limit);
+  const double scaling_theta = theta_at_distance(monitor, dof, kCloseInsertion, 0.0033, limit);
+  if (!std::isfinite(near) || !std::isfinite(scaling_theta)) {
+    *error = "the PSMs do not come within 4.5 mm of each other at any outer yaw";
+    return false;
+  }
+  const double closer = near < 0.0 ? -1.0 : 1.0;  // the sign of theta that brings them together
   std::vector<hal_input_frame> close, scaling;
   std::vector<hal_output_frame> close_out, scaling_out;
-  symmetric_frames(dof, kCloseInsertion, 1e-5,
-                   [&](int f) { return near - 0.0025 + 0.002 * std::sin(2.0 * M_PI * f / 1000.0); }, &close, &close_out);
-  symmetric_frames(dof, kCloseInsertion, 1e-2, [&](int) { return scaling_theta - 1e-5; }, &scaling, &scaling_out);
+  symmetric_frames(dof, kCloseInsertion, closer * 1e-5,
+                   [&](int f) { return near - closer * (0.0025 - 0.002 * std::sin(2.0 * M_PI * f / 1000.0)); }, &close,
+                   &close_out);
+  symmetric_frames(dof, kCloseInsertion, closer * 1e-2, [&](int) { return scaling_theta - closer * 1e-5; }, &scaling,
+                   &scaling_out);
   // The recorded insertion's stitch: the phantom is open around it, as in the assist's tick.
   collision_set_opening(monitor, assist_phantom_opening_center(*rec.snapshot));
   // Apart: the recorded frames, each PSM commanded where it is measured.
