@@ -76,14 +76,12 @@ fuzz-bins: $(FUZZ_BINS)
 fuzz: fuzz-build
 	@test/fuzz/run_fuzz.sh $(FUZZ_DIR) $(FUZZ_S)
 
-# Copied seeds from the shipped files; generated ones from the production encoders; then the
-# inputs fuzzing found, kept in test/fuzz/regressions/<target>/ (the corpus is rebuilt from scratch).
+# Generated seeds from the production encoders, then the inputs fuzzing found, kept in
+# test/fuzz/regressions/<target>/ (the corpus is rebuilt from scratch). The shipped configs, URDFs
+# and motions are not copied here: run_fuzz.sh stages them as they are at each run.
 fuzz-seeds: fuzz-build $(FUZZ_DIR)/make_seed_corpus
 	@rm -rf test/fuzz/corpus
-	@mkdir -p test/fuzz/corpus/fuzz_config test/fuzz/corpus/fuzz_urdf test/fuzz/corpus/fuzz_world_motion
-	@cp config/*.json test/fuzz/corpus/fuzz_config/
-	@cp config/urdf/*.urdf test/fuzz/corpus/fuzz_urdf/
-	@cp config/world/*.json test/fuzz/corpus/fuzz_world_motion/
+	@mkdir -p test/fuzz/corpus
 	$(FUZZ_DIR)/make_seed_corpus test/fuzz/corpus
 	@cp -r test/fuzz/regressions/. test/fuzz/corpus/
 

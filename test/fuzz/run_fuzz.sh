@@ -6,8 +6,11 @@
 #
 #   test/fuzz/run_fuzz.sh FUZZ_DIR SECONDS [TARGET...]     (default: every FUZZ_DIR/bin/fuzz_*)
 #
-# Each target starts from its committed seeds (test/fuzz/corpus/<target>/, read only) and the
-# inputs earlier runs found (FUZZ_DIR/corpus/<target>/, where new ones are written).
+# Each target starts from its committed seeds (test/fuzz/corpus/<target>/, read only), the files
+# the project ships for its parser as they are now (shipped_seeds below, staged into
+# FUZZ_DIR/shipped/<target>/ each run, so an edited config or URDF is a seed without a copy to keep
+# up to date) and the inputs earlier runs found (FUZZ_DIR/corpus/<target>/, where new ones are
+# written).
 set -uo pipefail
 dir=${1:?usage: run_fuzz.sh FUZZ_DIR SECONDS [TARGET...]}
 seconds=${2:?usage: run_fuzz.sh FUZZ_DIR SECONDS [TARGET...]}
@@ -18,15 +21,28 @@ if [ ${#targets[@]} -eq 0 ]; then
 fi
 [ ${#targets[@]} -gt 0 ] || { echo "run_fuzz.sh: no targets in $dir/bin" >&2; exit 1; }
 
+# The shipped inputs of the targets whose parser reads files the project ships.
+shipped_seeds() {
+  case "$1" in
+    fuzz_config) ls config/*.json ;;
+    fuzz_urdf) ls config/urdf/*.urdf ;;
+    fuzz_world_motion) ls config/world/*.json ;;
+  esac
+}
+
 failed=0
 for name in "${targets[@]}"; do
   bin="$dir/bin/$name"
   log="$dir/logs/$name.log"
   mkdir -p "$dir/corpus/$name" "$dir/artifacts/$name" "$dir/logs" "test/fuzz/corpus/$name"
+  rm -rf "$dir/shipped/$name" && mkdir -p "$dir/shipped/$name"
+  shipped=$(shipped_seeds "$name")
+  [ -z "$shipped" ] || cp $shipped "$dir/shipped/$name/"
   # -timeout: an input taking longer is a hang, reported like a crash. Leaks are not checked
   # (-detect_leaks=0): urdfdom's and tinyxml's static state would be counted on every run.
   "$bin" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -detect_leaks=0 -print_final_stats=1 \
-    -artifact_prefix="$dir/artifacts/$name/" "$dir/corpus/$name" "test/fuzz/corpus/$name" >"$log" 2>&1
+    -artifact_prefix="$dir/artifacts/$name/" "$dir/corpus/$name" "test/fuzz/corpus/$name" "$dir/shipped/$name" \
+    >"$log" 2>&1
   status=$?
   execs=$(sed -n 's/^stat::number_of_executed_units: *\([0-9]\+\).*/\1/p' "$log" | tail -n 1)
   stats=$(grep -E '^#[0-9]+.*cov: [0-9]+ ft: [0-9]+' "$log" | tail -n 1)
