@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "app/study/study_trial.h"
+#include "sim_hal/grasp_slip.h"
 
 namespace suture::app {
 
@@ -63,6 +64,11 @@ bool bite_geometry(const BiteInputs& in, BiteGeometry* out, std::string* error) 
   g.straight_chord_m = straight ? 2.0 * r * std::sin(0.5 * in.straight_tail_m / r) : 0.0;
   g.straight_sagitta_m = in.straight_tail_m * in.straight_tail_m / (8.0 * r);
   g.start_clearance_rad = (2.0 * M_PI - g.bite_rad) - (in.needle_arc_rad + in.approach_rad);
+  const double tip_psi = -(0.5 * g.bite_rad + in.approach_rad);
+  g.puncture_lever_m = r * std::abs(std::sin(tip_psi) - std::sin(tip_psi - in.first_hold_rad));
+  g.puncture_moment_ratio = in.grip_pivot_capacity_n_m > 0.0
+                                ? in.puncture_force_n * g.puncture_lever_m / in.grip_pivot_capacity_n_m
+                                : 0.0;
   const double by_hold = g.last_hold_rad - in.jaw_half_width_m / r - in.emerged_rad;
   const double by_tip = 2.0 * M_PI - tip_round;
   const double by_start = 2.0 * M_PI - in.needle_arc_rad - in.approach_rad;
@@ -132,6 +138,12 @@ BiteInputs study_bite_inputs(const StudySetup& setup) {
   in.first_hold_rad = setup.settings.grasp.grasp_angle_rad;
   in.straight_tail_m = setup.config.assist.extraction_straight_tail_m;
   in.approach_rad = setup.settings.insertion_angle;
+  in.puncture_force_n = setup.world.needle.puncture_force_n;
+  if (setup.world.grasp.slips) {
+    sim::GraspFrictionParams across_the_jaw = setup.world.grasp.friction;
+    across_the_jaw.contact_length_m = 2.0 * setup.world.jaw.half_width_m;
+    in.grip_pivot_capacity_n_m = sim::grasp_capacity(across_the_jaw).about_normal_n_m;
+  }
   return in;
 }
 
@@ -152,6 +164,14 @@ void print_bite(std::FILE* out, const BiteInputs& in, const BiteGeometry& g) {
                  "extraction: about the centre until %.1f mm of tail is in the tissue, then straight out along its "
                  "%.2f mm chord (sagitta L^2/8r %.3f mm); the tip stops %.2f rad short of the entry\n",
                  in.straight_tail_m * 1e3, g.straight_chord_m * 1e3, g.straight_sagitta_m * 1e3, g.tip_clearance_rad);
+  }
+  if (g.puncture_moment_ratio > 0.0) {
+    std::fprintf(out,
+                 "grip at the puncture: %.2f N at the tip %.1f mm along the surface from PSM1's first hold, %.2f N mm "
+                 "against the jaw's %.2f N mm pivot capacity (%.2f x)%s\n",
+                 in.puncture_force_n, g.puncture_lever_m * 1e3, in.puncture_force_n * g.puncture_lever_m * 1e3,
+                 in.grip_pivot_capacity_n_m * 1e3, g.puncture_moment_ratio,
+                 g.puncture_moment_ratio > 1.0 ? ": the needle turns in the jaw before the surface gives way" : "");
   }
   const double by_start = 2.0 * M_PI - in.needle_arc_rad - in.approach_rad;
   std::fprintf(out,
@@ -190,6 +210,8 @@ std::string bite_json_text(const BiteInputs& in, const BiteGeometry& g) {
   j["straight_sagitta_m"] = g.straight_sagitta_m;
   j["approach_rad"] = in.approach_rad;
   j["start_clearance_rad"] = g.start_clearance_rad;
+  j["puncture_lever_m"] = g.puncture_lever_m;
+  j["puncture_moment_ratio"] = g.puncture_moment_ratio;
   j["steepest_entry_deg"] = g.steepest_entry_rad * kDeg;
   j["steepest_marks_separation_m"] = g.steepest_marks_m;
   return j.dump();

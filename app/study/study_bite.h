@@ -42,6 +42,17 @@
 // tip's and the start's bounds (and pi): with a 5/8 circle the start's then sets it, 63 degrees;
 // drawing the tip in straight at the start (the mirror of the straight draw out, not built)
 // would lift that bound to 2 pi - arc + L_in / r in the same way.
+//
+// The grip at the puncture (a figure, not a refusal): before the surface gives way it resists the
+// tip along its normal with up to the puncture force F_p, and PSM1's jaw holds the needle at the
+// first hold against that force's moment about the held point, F_p times the two points' distance
+// along the surface (the needle's plane is upright through the marks): with the tip at
+// psi_t = -(beta_b / 2 + beta_i) from the centre's downward vertical and the hold at
+// psi_t - first hold, lever = r |sin(psi_t) - sin(psi_t - first hold)|. The jaw's faces hold the
+// needle against pivoting in their plane up to 2 mu N L / 4 (sim_hal/grasp_slip.h, L = 2 w across
+// the jaw); a ratio above 1 turns the needle in the jaw before the puncture, slowly just above it
+// (the 14 mm bite of the 8.75 mm needle: 1.31), by radians at a steep entry with a large needle
+// (docs/results.md, "Why not perpendicular").
 #pragma once
 
 #include <cstdio>
@@ -61,6 +72,8 @@ struct BiteInputs {
   double first_hold_rad = 0.0;       // PSM1's hold at the start, from the tip (/assist/needle_grasp_angle_rad)
   double approach_rad = 0.0;         // beta_i, /assist/insertion_angle_rad: the path's start before the entry
   double straight_tail_m = 0.0;      // L, /assist/extraction_straight_tail_m (0: turned out to the end)
+  double puncture_force_n = 0.0;     // F_p, the world's needle (the surface gives way at it)
+  double grip_pivot_capacity_n_m = 0.0;  // 2 mu N L / 4 of the world's grasp, L = 2 w (0: not known)
 };
 
 struct BiteGeometry {
@@ -86,6 +99,10 @@ struct BiteGeometry {
   // The circle's arc above the surface less the needle's arc and beta_i: how far the tail stays
   // out of the phantom beside the exit at the insertion's start (rad).
   double start_clearance_rad = 0.0;
+  // The grip at the puncture: the puncture force's lever about PSM1's first hold (m) and its
+  // moment over the grasp's pivot capacity (0 when either is not known).
+  double puncture_lever_m = 0.0;
+  double puncture_moment_ratio = 0.0;
   // The steepest bite both bounds allow with this needle, jaw, beta_e and m (at most
   // perpendicular): its arc beta_b, entry angle and marks' distance.
   double steepest_bite_rad = 0.0;

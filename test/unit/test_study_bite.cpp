@@ -236,6 +236,106 @@ TEST(StudyBite, AFiveEighthsNeedleBeyondTheTipsBoundIsDrivenInButNotPulledThroug
   EXPECT_EQ(t.failure, "the needle was not pulled through");
 }
 
+// The puncture's lever about PSM1's first hold, from points: the tip at the insertion's start is
+// the entry turned beta_i back round the circle (against the direction that takes it under the
+// surface), the hold the tip turned the first hold further back; the puncture force is along the
+// surface's normal, so its lever is the two points' distance along the surface.
+double lever_from_points(double r, double d, double approach, double hold) {
+  const Point entry{d / 2, 0.0};
+  const Point centre{0.0, std::sqrt(r * r - d * d / 4)};
+  const auto turned = [&](const Point& p, double a) {
+    const double x = p.x - centre.x, z = p.z - centre.z;
+    return Point{centre.x + x * std::cos(a) - z * std::sin(a), centre.z + x * std::sin(a) + z * std::cos(a)};
+  };
+  const double into = turned(entry, 1e-3).z < 0.0 ? 1.0 : -1.0;  // the sense that drives the tip in
+  const Point tip = turned(entry, -into * approach);
+  const Point held = turned(tip, -into * hold);
+  return std::fabs(tip.x - held.x);
+}
+
+TEST(StudyBite, ThePuncturesMomentAboutTheFirstHoldAgainstTheGripFromPoints) {
+  for (const double r : {0.00875, 0.048 / M_PI}) {
+    for (const double d : {0.010, 0.014, 0.0295}) {
+      if (d > 2 * r) continue;
+      BiteInputs in = needle_1_2();
+      in.needle_radius_m = r;
+      in.marks_separation_m = d;
+      in.emerged_rad = 0.2;
+      in.approach_rad = 0.15;
+      in.first_hold_rad = 2.2;
+      in.puncture_force_n = 0.8;
+      in.grip_pivot_capacity_n_m = 2 * 0.4 * 10.8 * 0.003 / 4;
+      BiteGeometry g;
+      std::string error;
+      ASSERT_TRUE(bite_geometry(in, &g, &error)) << error;
+      const double lever = lever_from_points(r, d, in.approach_rad, in.first_hold_rad);
+      EXPECT_NEAR(g.puncture_lever_m, lever, 1e-12) << r << " " << d;
+      EXPECT_NEAR(g.puncture_moment_ratio, 0.8 * lever / in.grip_pivot_capacity_n_m, 1e-9);
+    }
+  }
+  // The study's own figures: the capacity from the world's grasp (config/study.json's grip force
+  // and friction across the jaw's 3 mm), 1.31 x at the 14 mm bite of the 8.75 mm needle.
+  app::StudySetup setup;
+  ConfigErrors errors;
+  ASSERT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/study.json", &setup.config, &errors));
+  std::string error;
+  ASSERT_TRUE(assist_settings_from(setup.config, &setup.settings, &error)) << error;
+  setup.world = sim::sim_backend_config_from(setup.config, setup.config.sim).world_params;
+  const BiteInputs in = study_bite_inputs(setup);
+  const auto& f = setup.world.grasp.friction;
+  EXPECT_NEAR(in.grip_pivot_capacity_n_m, 2 * f.friction_coefficient * f.grip_force_n * 2 * setup.world.jaw.half_width_m / 4,
+              1e-15);
+  BiteGeometry g;
+  ASSERT_TRUE(bite_geometry(in, &g, &error)) << error;
+  const double lever = lever_from_points(in.needle_radius_m, in.marks_separation_m, in.approach_rad, in.first_hold_rad);
+  EXPECT_NEAR(g.puncture_moment_ratio, in.puncture_force_n * lever / in.grip_pivot_capacity_n_m, 1e-9);
+  std::printf("[ figures ] study's bite: puncture lever %.2f mm, %.2f N mm against %.2f N mm (%.2f x)\n", lever * 1e3,
+              in.puncture_force_n * lever * 1e3, in.grip_pivot_capacity_n_m * 1e3, g.puncture_moment_ratio);
+}
+
+// A 1/2 circle of the 48 mm size class through a 29.5 mm bite (74.9 degrees), beta_e 0.265 rad
+// (PSM2's jaw capsule clear of the tissue, docs/results.md "Why not perpendicular"), first hold
+// 2.2 rad (2.4 is out of PSM1's reach there): the puncture needs 2.8 times the grip's pivot
+// capacity and the error-free supervised insertion turns the needle in PSM1's jaw by radians
+// before the surface gives way, so the tip never comes out; the same trial with a rigid grasp
+// goes through. This is what keeps the study's stitch at 53 degrees.
+TEST(StudyBite, ALargeNeedleAtSeventyFiveDegreesTurnsInPSM1sJawBeforeThePuncture) {
+  app::StudySetup setup;
+  ConfigErrors errors;
+  ASSERT_TRUE(load_config(SUTURE_SOURCE_DIR "/config/study.json", &setup.config, &errors));
+  const double r = 0.048 / M_PI;
+  setup.config.sim.needle_radius_m = r;
+  setup.config.assist.needle_radius_m = r;
+  setup.config.sim.marks_separation_m = 0.0295;
+  setup.config.assist.extraction_angle_rad = 0.265;
+  setup.config.assist.needle_grasp_angle_rad = 2.2;
+  setup.config.assist.insertion_grasp_sweep_rad = 1.6;
+  const sim::SubjectParams subject = sim::sample_subject(1, 1, sim::SubjectSpreads::none());
+  app::TrialResult slipping, rigid;
+  std::string error;
+  for (const bool slips : {true, false}) {
+    setup.config.sim.grasp_slip = slips;
+    ASSERT_TRUE(assist_settings_from(setup.config, &setup.settings, &error)) << error;
+    setup.world = sim::sim_backend_config_from(setup.config, setup.config.sim).world_params;
+    BiteGeometry g;
+    ASSERT_TRUE(bite_geometry(study_bite_inputs(setup), &g, &error)) << error;
+    EXPECT_GT(g.entry_angle_rad, 74.5 * M_PI / 180);
+    if (slips) {
+      EXPECT_GT(g.puncture_moment_ratio, 2.5);
+    }
+    app::TrialResult& t = slips ? slipping : rigid;
+    ASSERT_TRUE(app::run_trial(setup, subject, ParadigmKind::kSupervised, 0, 0, nullptr, &t, &error)) << error;
+    std::printf("[ figures ] 48 mm 1/2 circle, 29.5 mm bite, grasp %s: grip ratio %.2f, the needle turned up to %.2f rad "
+                "in PSM1's jaw in the insertion, simulated entry %.1f deg; %s\n",
+                slips ? "slipping" : "rigid", g.puncture_moment_ratio, t.insertion.true_grasp_turned_max_rad,
+                t.insertion.entry_angle_rad * 180 / M_PI, t.success ? "ok" : t.failure.c_str());
+  }
+  EXPECT_GT(slipping.insertion.true_grasp_turned_max_rad, 1.0);
+  EXPECT_FALSE(slipping.success);
+  EXPECT_EQ(rigid.insertion.true_grasp_turned_max_rad, 0.0);
+  EXPECT_TRUE(rigid.success) << rigid.failure;
+}
+
 TEST(StudyBite, SutureStudyRefusesTheBiteInOneLineNamingFileAndKey) {
   const std::string config = SUTURE_SOURCE_DIR "/config/study.json";
   const std::string out = ::testing::TempDir() + "/study_bite_refusal";
