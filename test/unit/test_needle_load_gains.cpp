@@ -48,6 +48,10 @@ struct Bench {
   Vec3 reference_in_needle = Vec3::Zero();
   double alpha = 0.0;
 
+  // The model points at this bench's block: a copy's model would still read the original's, so
+  // benches are never copied (ASan found a copied one reading a block that had gone out of scope).
+  Bench(const Bench&) = delete;
+  Bench& operator=(const Bench&) = delete;
   Bench() {
     block.configure(tissue);
     model.configure(needle, tissue.material, &block);
@@ -129,25 +133,31 @@ Difference damping_difference(const NeedleModel& previous, const Pose& pose, con
   return d;
 }
 
+// The reported stiffness of a step from the bench's state to `pose` against its central
+// differences.
+void expect_stiffness_is_the_difference(const char* name, const Bench& bench, const Pose& pose) {
+  const Vec3 reference = bench.reference(pose);
+  const Difference d = stiffness_difference(bench.model, pose, reference);
+  std::printf("[ figures ] %s: |K| max %.4g, max |K - K_fd| %.3g (relative %.2e), asymmetry %.3g\n", name,
+              d.numeric.cwiseAbs().maxCoeff(), (d.analytic - d.numeric).cwiseAbs().maxCoeff(), d.relative(),
+              (d.analytic - d.analytic.transpose()).cwiseAbs().maxCoeff());
+  EXPECT_LT(d.relative(), 1e-4) << name << "\nK =\n" << d.analytic << "\nK_fd =\n" << d.numeric;
+  EXPECT_GT(d.numeric.cwiseAbs().maxCoeff(), 10.0) << name << ": the case must load the needle";
+}
+
 }  // namespace
 
 // At rest in its channel, displaced from it (the body and the tip loaded, the shaft's
 // pre-sliding spring stretched), and pressing the surface before the puncture: the reported
 // stiffness is the load's derivative, the non-symmetric friction part included.
 TEST(NeedleLoadGains, StiffnessIsTheFiniteDifferenceOfTheLoad) {
-  struct Case {
-    const char* name;
-    Bench bench;
-    Pose pose;
-  };
-  std::vector<Case> cases;
   {
     Bench b;
     // Back along its circle by 20 um of slide: the shaft's spring, left at the kinetic force by
     // the slide (the break-away point, a kink), partly unloads and sticks.
     b.rotate_to(-kPi / 2.0);
     const double back = 20e-6 / b.needle.radius_m;
-    cases.push_back({"in its channel", b, b.needle_at(b.alpha + back)});
+    expect_stiffness_is_the_difference("in its channel", b, b.needle_at(b.alpha + back));
   }
   {
     Bench b;
@@ -155,22 +165,13 @@ TEST(NeedleLoadGains, StiffnessIsTheFiniteDifferenceOfTheLoad) {
     // Back along the circle by 20 um of slide (stretches the sticking shaft), and off the
     // channel by 0.1 mm sideways and 0.05 mm up.
     const double back = 20e-6 / b.needle.radius_m;
-    cases.push_back({"displaced", b, b.needle_at(b.alpha + back, Vec3(0.0, 1e-4, 5e-5))});
+    expect_stiffness_is_the_difference("displaced", b, b.needle_at(b.alpha + back, Vec3(0.0, 1e-4, 5e-5)));
   }
   {
     Bench b;
     // Tip 0.2 mm into the surface along its path, before the puncture (0.8 N at 2000 N/m).
     b.rotate_to(b.alpha - 0.05 - 0.2e-3 / b.needle.radius_m);
-    cases.push_back({"indenting", b, b.needle_at(b.alpha - 1e-5)});
-  }
-  for (Case& c : cases) {
-    const Vec3 reference = c.bench.reference(c.pose);
-    const Difference d = stiffness_difference(c.bench.model, c.pose, reference);
-    std::printf("[ figures ] %s: |K| max %.4g, max |K - K_fd| %.3g (relative %.2e), asymmetry %.3g\n", c.name,
-                d.numeric.cwiseAbs().maxCoeff(), (d.analytic - d.numeric).cwiseAbs().maxCoeff(), d.relative(),
-                (d.analytic - d.analytic.transpose()).cwiseAbs().maxCoeff());
-    EXPECT_LT(d.relative(), 1e-4) << c.name << "\nK =\n" << d.analytic << "\nK_fd =\n" << d.numeric;
-    EXPECT_GT(d.numeric.cwiseAbs().maxCoeff(), 10.0) << c.name << ": the case must load the needle";
+    expect_stiffness_is_the_difference("indenting", b, b.needle_at(b.alpha - 1e-5));
   }
 }
 
