@@ -138,6 +138,12 @@ struct NeedleForceSplit {
 
 class World {
  public:
+  World() = default;
+  // The needle model reads the phantom through a pointer to this world's block_: a copy's
+  // needle would read the original's phantom (or a destroyed one), so a world is never copied.
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
   // Start-up: checks the parameters, builds the shapes, seeds the sensor noise. May allocate.
   // Returns false with a one-line reason in *error (if given) when a parameter is unusable.
   bool init(const WorldParams& params, unsigned seed, std::string* error);

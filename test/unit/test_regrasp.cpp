@@ -267,11 +267,9 @@ TEST(RegraspPlan, TheDrivenAngleIsTheTipsPlaceOnTheWholeInsertion) {
 
 namespace {
 
-sim::World default_world() {
-  sim::World world;
+void init_default_world(sim::World* world) {
   std::string error;
-  EXPECT_TRUE(world.init(sim::WorldParams{}, 1, &error)) << error;
-  return world;
+  EXPECT_TRUE(world->init(sim::WorldParams{}, 1, &error)) << error;
 }
 
 }  // namespace
@@ -282,7 +280,8 @@ sim::World default_world() {
 // point the jaw can take (the arc less its half width): the wire point is that point of the
 // needle, in closed form, and the jaw keeps its start orientation.
 TEST(RegraspGrasp, TheInsertionRegraspHoldsTheNeedleBackAlongTheArcAsFarAsItReaches) {
-  const sim::World world = default_world();
+  sim::World world;
+  init_default_world(&world);
   const double radius = world.params().needle.radius_m;
   const double last = sim::last_hold_rad(world);
   EXPECT_NEAR(last, world.params().needle.arc_rad - world.params().jaw.half_width_m / radius, 1e-15);
