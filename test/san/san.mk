@@ -93,6 +93,7 @@ SAN_TEST_SUBSET ?= test_config test_config_limits test_urdf_loader test_urdf_val
 SAN_UNIT_DIR := $(FUZZ_DIR)/san-unit
 # What the tests link besides FUZZ_LIB_SRC (an undefined symbol at the link names a file to add).
 SAN_UNIT_EXTRA_SRC := core/config/config_markdown.cpp core/loop/control_loop.cpp core/safety/command_safety.cpp \
+  core/robot/kinematics_memo.cpp \
   core/safety/plausibility.cpp msgs/lcm_channels.cpp \
   msgs/multicast_route.cpp msgs/telemetry.cpp msgs/event_log.cpp msgs/sequence_gaps.cpp \
   test/support/alloc_counter.cpp test/support/random_chain.cpp test/support/run_command.cpp
