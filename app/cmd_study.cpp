@@ -399,7 +399,8 @@ int study_command(int argc, char** argv) {
 
   const StudyConfig& study = setup.config.study;
   const sim::SubjectSpreads spreads{study.spread_grasp_offset, study.spread_touch, study.spread_start,
-                                    study.spread_tremor, study.spread_judgement};
+                                    study.spread_tremor, study.spread_judgement,
+                                    study.spread_coordination};
   const std::vector<TrialSpec> plan = plan_study(options.seed, options.subjects, options.paradigms, spreads);
   const std::vector<TrialSpec> specs = shard_trials(plan, options.shard);
   StudyManifest manifest;

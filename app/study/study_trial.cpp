@@ -19,6 +19,17 @@ namespace suture::app {
 
 namespace {
 
+// The failures of the world's limits, in their order: a tear, then the grooved holder's limits
+// (sim_hal/grasp_holder.h: the wire bent at the groove, or a wall yielded; the needle is then not
+// passed through whatever else happened); empty when none.
+std::string tissue_or_needle_damage(const sim::NeedleState& needle) {
+  const char* holder = needle.holder_failure_psm == 1 ? "PSM2" : "PSM1";
+  if (needle.tear_count > 0) return "the tissue tore";
+  if (needle.needle_bent) return std::string("the needle bent in ") + holder + "'s holder";
+  if (needle.holder_wall_failed) return std::string("the wall of ") + holder + "'s holder gave way";
+  return "";
+}
+
 using sim::Hand;
 
 constexpr int kMaxFirstHolds = 64;
@@ -205,6 +216,10 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
   publish_grasp_slip(log, *result, paradigm, "insertion", result->insertion);
   surgeon.firm(Hand::kRight);
   result->exited = w.needle().exited;
+  // A tear or a bend in the insertion is the stitch's failure whatever follows: the needle then
+  // lies out of its channel (a torn roof reads as "never went into the tissue") or is handed over
+  // bent (and a hand-over that then misses would name it).
+  const std::string insertion_damage = tissue_or_needle_damage(w.needle());
   if (!result->failure.empty()) {
     // A regrasp of the insertion failed: the needle stays where it is.
   } else if (!w.needle().entered && !w.needle().exited) {
@@ -234,15 +249,13 @@ bool stitch_session(const StudySetup& setup, const sim::SubjectParams& subject, 
       result->failure = "the controller faulted";
       if (!result->plausibility_refusal.empty()) result->failure += ": implausible " + result->plausibility_refusal;
     }
-    else if (needle.tear_count > 0) result->failure = "the tissue tore";
-    // The grooved holder's limits (sim_hal/grasp_holder.h): the wire bent at the groove, or a wall
-    // yielded; the needle is then not passed through whatever else happened.
-    else if (needle.needle_bent) result->failure = std::string("the needle bent in ") + (needle.holder_failure_psm == 1 ? "PSM2" : "PSM1") + "'s holder";
-    else if (needle.holder_wall_failed) result->failure = std::string("the wall of ") + (needle.holder_failure_psm == 1 ? "PSM2" : "PSM1") + "'s holder gave way";
+    else if (!tissue_or_needle_damage(needle).empty()) result->failure = tissue_or_needle_damage(needle);
     else if (!needle.passed_through) result->failure = "the needle was not pulled through";
     else if (result->entry_error_m > setup.success_tolerance_m) result->failure = "entered too far from the mark";
     else if (result->exit_error_m > setup.success_tolerance_m) result->failure = "came out too far from the mark";
   }
+  // Even past a later fault (a hold, a hard-limit refusal): `faulted` keeps that in its own column.
+  if (!insertion_damage.empty()) result->failure = insertion_damage;
   result->success = result->failure.empty();
   result->sim_time_s += s.now_s();
   result->ticks += s.ticks;

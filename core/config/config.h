@@ -164,6 +164,7 @@ struct StudyConfig {
   double spread_start = 1.0;
   double spread_tremor = 1.0;
   double spread_judgement = 1.0;
+  double spread_coordination = 1.0;
 };
 
 struct Config {

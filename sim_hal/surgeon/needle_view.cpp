@@ -56,6 +56,13 @@ bool predicted_exit(const NeedleCircle& circle, double surface_z, Vec3* exit, do
   return false;
 }
 
+double straight_depth_allowed_m(const NeedleCircle& circle, const Vec3& travel, double surface_z, double arc_rad) {
+  const double down = -travel.z();
+  const double lowest_centre = surface_z + circle.radius * std::cos(0.5 * arc_rad);
+  if (!(down > 1e-9) || circle.centre.z() <= lowest_centre) return 0.0;
+  return (circle.centre.z() - lowest_centre) / down;
+}
+
 double needle_turn(const Pose& from, const Pose& to) {
   const Mat3 relative = from.R.transpose() * to.R;
   return std::atan2(relative(0, 2), relative(0, 0));

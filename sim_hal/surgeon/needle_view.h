@@ -28,6 +28,12 @@ bool predicted_entry(const World& world, Vec3* entry);
 // Where the circle, carried on from the tip, next comes up through the surface (the exit), and
 // the angle still to turn until the tip is there; false if it never does within one turn.
 bool predicted_exit(const NeedleCircle& circle, double surface_z, Vec3* exit, double* angle);
+// How far the needle can be pushed straight along `travel` (a unit vector) before its centre is
+// too low for it to come out again: a circle whose centre is h above the surface has 2 acos(h / r)
+// of its arc under it, so a needle of `arc_rad` can reach through with its tail outside only while
+// h > r cos(arc_rad / 2) (the surface itself for a 1/2 circle). 0 when the travel is not downward
+// or the centre is already that low.
+double straight_depth_allowed_m(const NeedleCircle& circle, const Vec3& travel, double surface_z, double arc_rad);
 // How far the needle has turned about its own +y (the direction that drives it forward) from
 // pose `from` to pose `to` (world), as the camera shows the needle's orientation.
 double needle_turn(const Pose& from, const Pose& to);

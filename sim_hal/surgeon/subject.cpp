@@ -74,7 +74,7 @@ SubjectParams sample_subject(uint64_t study_seed, int index, const SubjectSpread
   p.judgement_error = spreads.judgement * 0.10;
   p.linear_fraction = r.uniform(0.2, 0.5);
   // What the hand does not supply of a coordinated turn is an error of the eye-hand mapping.
-  p.turn_coordination = 1.0 - spreads.judgement * (1.0 - r.uniform(t.coordination_lo, t.coordination_hi));
+  p.turn_coordination = 1.0 - spreads.coordination * (1.0 - r.uniform(t.coordination_lo, t.coordination_hi));
   // Its own stream: the draws above stay what they were.
   Random habit(subject_stream_seed(p, DrawStream::kHabit));
   p.straight_pull_first = habit.uniform(0.0, 1.0) < kStraightPullShare;

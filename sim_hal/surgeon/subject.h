@@ -30,7 +30,8 @@ struct SubjectSpreads {
   double start = 1.0;         // the needle tip's start position and orientation at the entry
   double tremor = 1.0;        // the physiological tremor force
   double judgement = 1.0;     // the eye's errors: push direction, roll angle, servo's error estimate
-  static SubjectSpreads none() { return SubjectSpreads{0.0, 0.0, 0.0, 0.0, 0.0}; }
+  double coordination = 1.0;  // the telemanipulated turn's shortfall of the translation about the needle's centre
+  static SubjectSpreads none() { return SubjectSpreads{0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; }
 };
 
 struct SubjectParams {

@@ -63,7 +63,7 @@ double stop_and_back_off(const Watching& w) {
 // A straight move of the hand (the insertion's push, the extraction's pull; Sec. V) that the
 // surgeon ends when the camera shows the tissue at a puncture visibly dragged (tissue_view.h):
 // a reaction time after it saw it, the hand stops where it is. Otherwise the move runs to its
-// end and the surgeon sees it done. An arm that stops is met as stop_and_back_off says.
+// end and the surgeon sees it done (noted as ended, with the drag then). An arm that stops is met as stop_and_back_off says.
 void straight_until_deformed(const Watching& w, const Vec3& motion, double duration_s) {
   const SurgeonContext& ctx = w.ctx;
   VirtualSurgeon& surgeon = *ctx.surgeon;
@@ -88,6 +88,7 @@ void straight_until_deformed(const Watching& w, const Vec3& motion, double durat
       return;
     }
   }
+  if (!w.phase.over()) ctx.note(SurgeonNote::kStraightEnded, visible_puncture_displacement_m(world));
 }
 
 // The extraction's straight end: the hand draws the jaw along the tail's chord as the camera shows
@@ -159,16 +160,15 @@ BehaviourOutcome telemanipulated_stitch(const SurgeonContext& ctx) {
   const double share = by_shares ? ctx.grasp_sweep_rad : 1e9;
 
   // Sec. V of the paper: the tip is pushed straight along its travel first and the wrist turned
-  // after (insertion: a share of the distance to the exit; extraction: of the arc this grasp
-  // draws, a pull against the needle's curve, by the subjects with that habit: 60 % of the
-  // paper's extractions). Once per phase, at its first grasp.
+  // after (insertion: a share of the straight depth the needle's curve allows; extraction: of the
+  // arc this grasp draws, a pull against the needle's curve, by the subjects with that habit: 60 %
+  // of the paper's extractions). Once per phase, at its first grasp.
   const NeedleCircle start = seen_circle(world);
   const double start_left = remaining_turn(world, ctx.pair, ctx.emerge_angle_rad);
-  Vec3 exit0;
-  double to_exit = 0.0;
   double straight = 0.0;
-  if (ctx.first_grasp && insertion && predicted_exit(start, surface, &exit0, &to_exit)) {
-    straight = subject.linear_fraction * (exit0 - start.tip).norm();
+  if (ctx.first_grasp && insertion) {
+    straight = subject.linear_fraction * straight_depth_allowed_m(start, world.needle().tip_frame_world.col(0), surface,
+                                                                  world.params().needle.arc_rad);
   }
   if (ctx.first_grasp && !insertion && subject.straight_pull_first) {
     straight = subject.linear_fraction * radius * std::min(start_left, share);

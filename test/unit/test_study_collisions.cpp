@@ -67,7 +67,8 @@ TEST(StudyCollisions, WithTheMonitorAndContactOnPsm2WaitsContactFreeUntilTheHand
 }
 
 // The study as config/study.json and the defaults run it (issue 16: the monitor and the contact
-// on): for a study-sized trial of every assisted paradigm, PSM2 takes the needle at the hand-over and the
+// on): for a study-sized trial of every paradigm (the error-free subject; telemanipulation too
+// since its straight push keeps to the depth the needle allows), PSM2 takes the needle at the hand-over and the
 // extraction runs, the simulator's contact force on the instruments is zero before the hand-over,
 // and the least PSM1-PSM2 distance before it (the controller's own capsules and libccd distances,
 // the selection and the whole insertion) stays above the controller's margin, with no hard-limit
@@ -95,17 +96,6 @@ TEST(StudyCollisions, ByDefaultEveryParadigmHandsOverWithTheInstrumentsApartBefo
                 c.contact_before_handover_max_N, c.contact_from_handover_max_N, c.scalings, c.refusals,
                 c.refusal.c_str());
     ASSERT_TRUE(r.insertion.run);
-    if (paradigm == ParadigmKind::kTelemanipulation) {
-      // With the study's 48 mm stitch the error-free telemanipulated drive takes PSM1's shaft to
-      // the phantom's forbidden box, where the monitor holds it; the surgeon stops, backs off and
-      // regrasps (test_surgeon_telemanipulation), the needle does not come out (docs/results.md,
-      // "Failures"): no hand-over to check. A held arm follows the tissue's push on its jaw (the
-      // monitor holds the measured joints), which can take it under the hard limit: not asserted.
-      EXPECT_GT(c.scaled_ticks, 0u);
-      EXPECT_EQ(c.first_scaled.rfind("PSM1 ", 0), 0u) << c.first_scaled;
-      EXPECT_GE(r.insertion.regrasps, 1);
-      continue;
-    }
     ASSERT_TRUE(r.exited) << r.failure;
     EXPECT_EQ(r.failure.find("PSM2 did not"), std::string::npos) << r.failure;
     EXPECT_TRUE(r.extraction.run) << r.failure;

@@ -1,5 +1,6 @@
 // The telemanipulating surgeon's two cues (sim_hal/surgeon/telemanipulated_stitch.cpp): the
-// tissue visibly dragged at a puncture ends its straight push (sim_hal/surgeon/tissue_view.h),
+// tissue visibly dragged at a puncture ends its straight push (sim_hal/surgeon/tissue_view.h;
+// the push is at most the straight depth the needle's curve allows, sim_hal/surgeon/needle_view.h),
 // and an arm that stops (the jaw not following the hand, sim_hal/surgeon/follow_watch.h) makes
 // it stop driving and bring the hand back onto the jaw within its reaction time. Each is checked
 // against the world's own figures (the needle's pose and punctures, the controller's collision
@@ -13,6 +14,7 @@
 
 #include "app/study/study_trial.h"
 #include "core/assist/twist_math.h"
+#include "sim_hal/surgeon/needle_view.h"
 #include "sim_hal/surgeon/tissue_view.h"
 #include "test/support/study_setup.h"
 
@@ -34,6 +36,7 @@ struct Noted {
   int pair;
   bool scaling;
   double tracking_error_m;
+  double centre_height_m;  // the needle's centre above the tissue's surface (world)
 };
 
 struct Observed {
@@ -59,7 +62,8 @@ app::TrialResult observed_trial(app::StudySetup setup, ParadigmKind paradigm, in
     }
     const sim::NeedleState& n = o.world->needle();
     const double figure = n.entered ? distance_from_circle(*o.world, n.entry_point_world) : 0.0;
-    seen->notes.push_back(Noted{o.note, o.value, o.time_s, figure, o.pair, o.monitor_scaling, o.tracking_error_m});
+    seen->notes.push_back(Noted{o.note, o.value, o.time_s, figure, o.pair, o.monitor_scaling, o.tracking_error_m,
+                                n.pose_world.p.z() - o.world->tissue().surface_z_m});
   };
   seen->tick_s = 1.0 / setup.config.loop.rate_hz;
   const sim::SubjectParams subject = sim::sample_subject(1, subject_index, sim::SubjectSpreads::none());
@@ -105,6 +109,24 @@ const ObservedTrial& shipped_error_free_trial() {
   return trial;
 }
 
+// The same subject on a shallower bite (marks 15 mm apart: a 29 degree entry, the needle's centre
+// 13.3 mm above the surface), where the straight depth the needle allows is long enough for the
+// push to drag the entry visibly.
+const ObservedTrial& shallow_bite_error_free_trial() {
+  static const ObservedTrial trial = [] {
+    ObservedTrial t;
+    app::StudySetup setup;
+    std::string error;
+    EXPECT_TRUE(test_support::load_study_setup(SUTURE_SOURCE_DIR "/config/study.json", &setup, &error,
+                                               [](RunConfig& c) { c.sim.marks_separation_m = 0.015; }))
+        << error;
+    t.result = observed_trial(setup, ParadigmKind::kTelemanipulation, 1, &t.seen);
+    debug_print(t.seen, t.result);
+    return t;
+  }();
+  return trial;
+}
+
 }  // namespace
 
 // The wire's crossing of the surface plane, against the closed form of a circle in a vertical
@@ -137,14 +159,57 @@ TEST(TissueView, TheWiresCrossingOfTheSurfaceIsTheCirclesInClosedForm) {
   EXPECT_FALSE(sim::wire_crossing_near(world, centre, &crossing, &d));
 }
 
+// How deep a straight push may go, against the needle's circle sampled in the world: pushed
+// along a downward travel by the allowed depth less 0.1 mm, the arc under the surface is shorter
+// than the needle's (the tip can come out with the tail still outside); 0.1 mm more, longer.
+TEST(NeedleView, TheStraightDepthAllowedIsWhereTheArcUnderTheSurfaceReachesTheNeedles) {
+  sim::World world;
+  std::string error;
+  ASSERT_TRUE(world.init(sim::WorldParams{}, 1, &error)) << error;
+  const double r = world.params().needle.radius_m, surface = world.tissue().surface_z_m;
+  const Mat3 flip = Eigen::AngleAxisd(M_PI, Vec3::UnitX()).toRotationMatrix();
+  // The share of the whole circle under the surface, sampled (no closed form used).
+  auto arc_under = [&](const Vec3& centre) {
+    const int samples = 20000;
+    int under = 0;
+    for (int i = 0; i < samples; ++i) {
+      const double phi = 2.0 * M_PI * i / samples;
+      if (centre.z() + r * std::sin(phi) < surface) ++under;
+    }
+    return 2.0 * M_PI * under / samples;
+  };
+  for (double arc : {M_PI, 0.75 * M_PI, 1.25 * M_PI}) {
+    for (double slope_deg : {30.0, 60.0, 85.0}) {
+      const Vec3 centre(0.001, 0.0, surface + 0.6 * r);
+      world.place_needle(Pose{flip, centre});
+      sim::NeedleCircle circle = sim::seen_circle(world);
+      const double a = slope_deg * M_PI / 180.0;
+      const Vec3 travel(std::cos(a), 0.0, -std::sin(a));
+      const double depth = sim::straight_depth_allowed_m(circle, travel, surface, arc);
+      const double expected = (0.6 * r - r * std::cos(0.5 * arc)) / std::sin(a);
+      EXPECT_NEAR(depth, std::max(0.0, expected), 1e-12) << arc << " " << slope_deg;
+      if (expected <= 0.0002) continue;
+      EXPECT_LT(arc_under(centre + travel * (depth - 0.0001)), arc) << arc << " " << slope_deg;
+      EXPECT_GT(arc_under(centre + travel * (depth + 0.0001)), arc) << arc << " " << slope_deg;
+    }
+  }
+  // Upward or level travel, or a centre already too low: nothing straight.
+  world.place_needle(Pose{flip, Vec3(0.0, 0.0, surface + 0.5 * r)});
+  const sim::NeedleCircle circle = sim::seen_circle(world);
+  EXPECT_EQ(sim::straight_depth_allowed_m(circle, Vec3::UnitX(), surface, M_PI), 0.0);
+  EXPECT_EQ(sim::straight_depth_allowed_m(circle, Vec3(0.0, 0.0, 1.0), surface, M_PI), 0.0);
+  EXPECT_EQ(sim::straight_depth_allowed_m(circle, Vec3(0.0, 0.0, -1.0), surface, 0.2 * M_PI), 0.0);
+}
+
 // The error-free telemanipulating subject's straight push (Sec. V: straight first, then the
 // turn) ends when the camera shows the entry dragged by kVisibleDeformation_m: at that tick the
 // world's own figure (the puncture's distance from the needle's circle, in closed form) is the
 // surgeon's seen figure to within the wire's slant through the surface, and the hand stops one
-// reaction time later.
+// reaction time later. On the shallower bite: on the study's, the depth the needle allows ends
+// the push first (the next test).
 TEST(TelemanipulatingSurgeon, TheStraightPushEndsAtTheVisibleDeformation) {
-  const Observed& seen = shipped_error_free_trial().seen;
-  const app::TrialResult& r = shipped_error_free_trial().result;
+  const Observed& seen = shallow_bite_error_free_trial().seen;
+  const app::TrialResult& r = shallow_bite_error_free_trial().result;
   const Noted* saw = first_note(seen, sim::SurgeonNote::kDeformationSeen, 0);
   ASSERT_NE(saw, nullptr) << r.failure;
   const Noted* ended = first_note(seen, sim::SurgeonNote::kStraightEnded, 0, saw->time_s);
@@ -156,9 +221,9 @@ TEST(TelemanipulatingSurgeon, TheStraightPushEndsAtTheVisibleDeformation) {
               r.insertion.entry_angle_rad * 180.0 / M_PI, r.success ? "ok" : r.failure.c_str());
   EXPECT_GE(saw->value, sim::kVisibleDeformation_m);
   // The nearest point of the circle is no further than its crossing of the surface, and the
-  // wire crosses the surface steeply (the stitch's 74.9 degrees): sin 60 degrees at least.
+  // wire crosses the surface at the bite's 29 degrees or steeper: sin 25 degrees at least.
   EXPECT_LE(saw->world_figure, saw->value + 1e-9);
-  EXPECT_GE(saw->world_figure, std::sin(M_PI / 3.0) * saw->value);
+  EXPECT_GE(saw->world_figure, std::sin(25.0 * M_PI / 180.0) * saw->value);
   // Seen within a tick's growth of the threshold: it was below it the tick before.
   EXPECT_LT(saw->value, 2.0 * sim::kVisibleDeformation_m);
   EXPECT_NEAR(ended->time_s - saw->time_s, reaction, seen.tick_s + 1e-9);
@@ -214,20 +279,23 @@ TEST(TelemanipulatingSurgeon, AnArmHeldByTheMonitorMakesTheSurgeonStopAndBackOff
   EXPECT_LE(back->time_s - stopped->time_s, subject.fitts_a_s + 4.0 * subject.fitts_b_s_per_bit + subject.reaction_time_s);
 }
 
-// What the error-free telemanipulating subject does with the study's stitch as it ships (it does
-// not complete it; docs/results.md "Failures" says why): the monitor holds PSM1 (its shaft at
-// the phantom's box) in its insertion grasps, and every hold the surgeon sees it meets the same
-// way, stopping the hand a reaction time after it saw the jaw stop and bringing the hand back onto
-// the jaw (the controller's reference back on the tool) before it turns deliberately or regrasps.
-// The insertion then runs out of the grasps the technique allows and the tip does not come out.
-TEST(TelemanipulatingSurgeon, TheErrorFreeSubjectMeetsEveryHoldAndRegraspsButTheNeedleDoesNotComeOut) {
+// The error-free telemanipulating subject on the study's stitch as it ships: its straight push is
+// its share of the depth the needle allows (sim::straight_depth_allowed_m), so when the push ends
+// the needle's centre is still above the surface (a 1/2 circle turned about a centre below it
+// cannot bring its tip out with its tail held outside: pushed a share of the distance to the exit,
+// as until session 14, the centre went 6-15 mm under the surface and 25 of the 30 error-free
+// subjects did not get the tip out), and the stitch is completed. Any hold the surgeon sees it
+// meets the same way: the hand stops a reaction time after it saw the jaw stop and comes back onto
+// the jaw (the controller's reference back on the tool).
+TEST(TelemanipulatingSurgeon, TheErrorFreeSubjectKeepsTheNeedlesCentreAboveTheTissueAndCompletesTheStitch) {
   const Observed& seen = shipped_error_free_trial().seen;
   const app::TrialResult& r = shipped_error_free_trial().result;
   const sim::SubjectParams subject = sim::sample_subject(1, 1, sim::SubjectSpreads::none());
-  int holds = 0, regrasps_to_resolve = 0;
+  const Noted* pushed = first_note(seen, sim::SurgeonNote::kStraightEnded, 0);
+  ASSERT_NE(pushed, nullptr);
+  int holds = 0;
   for (size_t i = 0; i < seen.notes.size(); ++i) {
     const Noted& n = seen.notes[i];
-    if (n.what == sim::SurgeonNote::kRegraspToResolve) ++regrasps_to_resolve;
     if (n.what != sim::SurgeonNote::kArmStopSeen) continue;
     ++holds;
     ASSERT_LT(i + 2, seen.notes.size());
@@ -237,22 +305,19 @@ TEST(TelemanipulatingSurgeon, TheErrorFreeSubjectMeetsEveryHoldAndRegraspsButThe
     EXPECT_GT(n.tracking_error_m, sim::PhaseWatch::kVisibleMotion_m);
     EXPECT_LT(seen.notes[i + 2].tracking_error_m, n.tracking_error_m);
   }
-  std::printf("[ figures ] no errors, telemanipulation: first scaled %s; %d holds seen, %d regrasps to resolve them, "
-              "%d insertion regrasps; %s\n",
-              r.collisions.first_scaled.c_str(), holds, regrasps_to_resolve, r.insertion.regrasps,
-              r.success ? "ok" : r.failure.c_str());
-  EXPECT_EQ(r.collisions.first_scaled.rfind("PSM1 shaft / phantom", 0), 0u) << r.collisions.first_scaled;
-  EXPECT_GE(holds, 1);
-  EXPECT_GE(regrasps_to_resolve, 1);
-  EXPECT_GE(r.insertion.regrasps, regrasps_to_resolve);
-  EXPECT_FALSE(r.exited);
-  EXPECT_EQ(r.failure, "the needle did not come out of the tissue");
+  std::printf("[ figures ] no errors, telemanipulation: the straight push ended at %.3f s with the needle's centre "
+              "%.2f mm above the surface; first scaled %s; %d holds seen, %d insertion regrasps; %s\n",
+              pushed->time_s, pushed->centre_height_m * 1e3, r.collisions.first_scaled.c_str(), holds,
+              r.insertion.regrasps, r.success ? "ok" : r.failure.c_str());
+  EXPECT_GT(pushed->centre_height_m, 0.0);
+  EXPECT_TRUE(r.exited);
+  EXPECT_TRUE(r.success) << r.failure;
 }
 
 // After the telemanipulated insertion regrasp PSM1's jaw moves as the surgeon's handle does,
 // mapped (the scale, the same rotation): the controller re-registers master and slave at the
 // closure and adds no motion of its own. Subject 2 of the seed-1 study (its own errors), whose
-// needle bends in PSM1's holder 0.36 s after the regrasp's closure: every tick from the take
+// needle bends in PSM1's holder after the regrasp's closure: every tick from the take
 // (the world's jaw closed on the wire again) to the bend, or a second, the jaw's displacement
 // and turn are the handle's since the take, mapped, within the controller's servo lag (its
 // tracking error stays under 0.35 mm in the bent trials traced, docs/results.md "Failures"). The
@@ -265,7 +330,8 @@ TEST(TelemanipulatingSurgeon, AfterTheInsertionRegraspTheJawMovesAsTheHandleMapp
   ASSERT_TRUE(test_support::load_study_setup(SUTURE_SOURCE_DIR "/config/study.json", &setup, &error)) << error;
   const StudyConfig& study = setup.config.study;
   const sim::SubjectSpreads spreads{study.spread_grasp_offset, study.spread_touch, study.spread_start,
-                                    study.spread_tremor, study.spread_judgement};
+                                    study.spread_tremor, study.spread_judgement,
+                                    study.spread_coordination};
   const double scale = setup.settings.paradigms.telemanipulation.scale;
   struct Tick {
     double time_s;
@@ -322,6 +388,40 @@ TEST(TelemanipulatingSurgeon, AfterTheInsertionRegraspTheJawMovesAsTheHandleMapp
               still_jaw_m * 1e3, centre_moved_m * 1e3, r.success ? "ok" : r.failure.c_str());
   EXPECT_LT(worst_m, 0.00035);
   EXPECT_LT(worst_rad, 0.03);
+}
+
+// A tear or a bend in the insertion names the trial, whatever follows it: seed-1 subjects of the
+// study as it ships whose telemanipulated needles tore or bent in PSM1's holder during the
+// insertion (the world's flags seen tick by tick through the phase observer) and whose trials
+// went on to be named by what came after (a torn roof lets the needle out of its channel, which
+// read as "the needle never went into the tissue"; a hand-over that then missed named itself).
+TEST(StudyFailures, ATearOrABendInTheInsertionNamesTheTrial) {
+  app::StudySetup setup;
+  std::string error;
+  ASSERT_TRUE(test_support::load_study_setup(SUTURE_SOURCE_DIR "/config/study.json", &setup, &error)) << error;
+  int damaged = 0;
+  for (int index : {0, 13, 24}) {
+    SCOPED_TRACE(index);
+    bool tore = false, bent = false;
+    setup.observe_phase = [&](const app::PhaseObservation& o) {
+      if (o.pair != 0 || !o.world) return;
+      tore = tore || o.world->needle().tear_count > 0;
+      bent = bent || (!tore && o.world->needle().needle_bent);
+    };
+    app::TrialResult r;
+    ASSERT_TRUE(app::run_trial(setup, sim::sample_subject(1, index), ParadigmKind::kTelemanipulation, 0, 0, nullptr, &r,
+                               &error))
+        << error;
+    std::printf("[ figures ] subject %d: in the insertion %s; named \"%s\"%s\n", index,
+                tore ? "torn" : bent ? "bent" : "neither", r.failure.c_str(), r.faulted ? " (the controller faulted)" : "");
+    if (tore) {
+      EXPECT_EQ(r.failure, "the tissue tore");
+    } else if (bent) {
+      EXPECT_EQ(r.failure, "the needle bent in PSM1's holder");
+    }
+    damaged += tore || bent;
+  }
+  EXPECT_GT(damaged, 0) << "none of the subjects tore or bent the needle in the insertion: the test checks nothing";
 }
 
 // The extraction's straight pull is a habit a subject has or has not (Sec. V: 60 % of the
