@@ -5,7 +5,7 @@
 
 From trials.csv (columns read by header name, so added columns change nothing; each metric
 recomputed from the record's own fields when the file has them, e.g. time_s = insertion_time_s +
-extraction_time_s, fnt_mean_N = insertion_fnt_in_tissue_mean_N where its samples > 0, else read from
+extraction_time_s (time_succeeded_s the same where success is 1), fnt_mean_N = insertion_fnt_in_tissue_mean_N where its samples > 0, else read from
 the derived column): per paradigm and metric the per-subject means (a subject's value is the mean of its trials' finite values), their
 mean, sd and n; the success count and its Wilson interval (scipy.stats.binomtest); for each
 assisted paradigm and paired metric, scipy.stats.wilcoxon (defaults) of paradigm - telemanipulation
@@ -35,7 +35,10 @@ REL = 1e-9
 P_ABS = 1e-12
 PAIRED_METRICS = ["time_s", "fnt_mean_N", "fnt_max_N", "path_rms_mm"]
 # trials.csv's column for each results.json metric checked here.
-COLUMNS = {"time_s": "time_s", "fnt_mean_N": "fnt_mean_N", "fnt_max_N": "fnt_max_N", "path_rms_mm": "path_rms_mm"}
+COLUMNS = {"time_s": "time_s", "time_succeeded_s": "time_s", "fnt_mean_N": "fnt_mean_N", "fnt_max_N": "fnt_max_N",
+           "path_rms_mm": "path_rms_mm"}
+# Metrics over the successful trials alone: the column's value where `success` is 1, else none.
+SUCCEEDED_ONLY = {"time_succeeded_s"}
 ASSISTED = ["supervised", "shared_vf", "shared_mapping"]
 
 
@@ -110,6 +113,9 @@ RAW = {
     "time_s": (["insertion_time_s", "extraction_time_s", "insertion_run"],
                lambda r: _raw(r, "insertion_time_s") + _raw(r, "extraction_time_s") if _flag(r, "insertion_run")
                else math.nan),
+    "time_succeeded_s": (["insertion_time_s", "extraction_time_s", "insertion_run", "success"],
+                         lambda r: _raw(r, "insertion_time_s") + _raw(r, "extraction_time_s")
+                         if _flag(r, "insertion_run") and _flag(r, "success") else math.nan),
     "fnt_mean_N": (["insertion_fnt_in_tissue_mean_N", "insertion_fnt_in_tissue_samples"],
                    lambda r: _in_tissue(r, "insertion", "mean")),
     "fnt_max_N": (["insertion_fnt_in_tissue_max_N", "insertion_fnt_in_tissue_samples"],
@@ -128,6 +134,8 @@ def metric_reader(header, metric):
     if exact_file and all(f in header for f in fields):
         return compute, fields, False
     column = COLUMNS[metric]
+    if metric in SUCCEEDED_ONLY:
+        return (lambda r: float(r[column]) if _flag(r, "success") else math.nan), [column], True
     return (lambda r: float(r[column])), [column], True
 
 

@@ -114,6 +114,19 @@ StudyClaim time_claim(const std::vector<ParadigmSummary>& summary, const std::ve
                           100.0 * (1.0 - from_insertion));
   }
   c.mechanism += holm_text(paired, assisted, StudyMetric::kTime);
+  // The ratio is over every stitch, as the paper's table is over its trials; a failed stitch's
+  // time is of a stitch not done, so the successful ones are set beside it.
+  const auto assisted_done = assisted_with(summary, StudyMetric::kTimeSucceeded);
+  if (!has(*tele, StudyMetric::kTimeSucceeded)) {
+    c.mechanism += "; no telemanipulated stitch succeeded, so the ratio compares stitches not done";
+  } else if (!assisted_done.empty()) {
+    const double tele_done = mean_of(*tele, StudyMetric::kTimeSucceeded);
+    const double assisted_done_time = mean_over(assisted_done, StudyMetric::kTimeSucceeded);
+    c.mechanism += format("; the successful stitches alone (time_succeeded_s): telemanipulation %.2f s (%d subjects) against "
+                          "%.2f s, ratio %.2f",
+                          tele_done, tele->metric(StudyMetric::kTimeSucceeded).stat.n, assisted_done_time,
+                          assisted_done_time > 0.0 ? tele_done / assisted_done_time : 0.0);
+  }
   return c;
 }
 

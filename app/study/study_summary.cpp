@@ -16,6 +16,7 @@ double in_tissue(const PhaseOutcome& phase, double value) { return phase.fnt_sam
 
 constexpr StudyMetricInfo kMetricInfo[kStudyMetricCount] = {
     {StudyMetric::kTime, "time_s", "", "time per stitch (s)"},
+    {StudyMetric::kTimeSucceeded, "time_succeeded_s", "", "time per successful stitch (s)"},
     {StudyMetric::kInsertionTime, "insertion_time_s", "", "insertion time (s)"},
     {StudyMetric::kExtractionTime, "extraction_time_s", "", "extraction time (s)"},
     {StudyMetric::kHandoverTime, "handover_time_s", "", "hand-over time (s)"},
@@ -99,6 +100,9 @@ double study_metric_of(StudyMetric metric, const TrialResult& t) {
   const PhaseOutcome& out = t.extraction;
   switch (metric) {
     case StudyMetric::kTime: return trial_time_s(t);
+    // A failed stitch's time runs on to the phases' timeouts or stalls: the paper's times are of
+    // stitches done, so this one compares those alone.
+    case StudyMetric::kTimeSucceeded: return t.success ? trial_time_s(t) : kNone;
     case StudyMetric::kInsertionTime: return in.run ? in.time_s : kNone;
     case StudyMetric::kExtractionTime: return out.run ? out.time_s : kNone;
     case StudyMetric::kHandoverTime: return out.run ? t.handover_time_s : kNone;

@@ -31,6 +31,7 @@ double trial_path_rms_m(const TrialResult& t);
 
 enum class StudyMetric {
   kTime,
+  kTimeSucceeded,
   kInsertionTime,
   kExtractionTime,
   kHandoverTime,
