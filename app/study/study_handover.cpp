@@ -27,13 +27,17 @@ HandoverGraspWindow handover_window(const Session& s, const NeedlePath& path, do
 
 constexpr int kMaxHandoverLengths = 32;
 
+// How far the open jaw `tool` (world) stays above the tissue, fingertips and the back of the jaw
+// alike: what a surgeon watches to keep an instrument clear.
+double jaw_clearance_m(const sim::World& w, const Pose& tool) {
+  return std::min(tool.p.z(), (tool.p - w.params().jaw.length_m * tool.R.col(2)).z()) - w.tissue().surface_z_m;
+}
+
 // Where a surgeon takes a needle lying anywhere: the grasp (along the wire, in the window of what
 // the camera shows emerged; tilt about the jaw) whose jaw stays highest above the tissue,
 // fingertips and the back of the jaw alike. *from_tip_m: the grasp's wire from the tip.
 Pose clearest_grasp(Session& s, const Pose& needle_tip_world, double* from_tip_m) {
   const sim::World& w = *s.sim->world();
-  const double surface = w.tissue().surface_z_m;
-  const double jaw_length = w.params().jaw.length_m;
   const double r = s.assist.needle_grasp[0].radius_m;
   const HandoverGraspWindow window = handover_window(s, s.assist.plan[0].path, s.emerged_angle_rad() * r);
   double lengths[kMaxHandoverLengths];
@@ -44,8 +48,7 @@ Pose clearest_grasp(Session& s, const Pose& needle_tip_world, double* from_tip_m
   for (int i = 0; i < count; ++i) {
     for (double tilt = -1.2; tilt <= 1.21; tilt += 0.2) {
       const Pose jaw = extraction_jaw_in_needle_tip(s.assist.needle_grasp[0], lengths[i] / r, tilt);
-      const Pose tool = needle_tip_world * jaw;
-      const double clearance = std::min(tool.p.z(), (tool.p - jaw_length * tool.R.col(2)).z()) - surface;
+      const double clearance = jaw_clearance_m(w, needle_tip_world * jaw);
       if (clearance > best_clearance) {
         best_clearance = clearance;
         best = jaw;
@@ -107,9 +110,33 @@ std::string regrasp(Session& s, const Pose& first_jaw_in_needle) {
     return std::string("PSM2 did not let go of the needle to regrasp: ") + fsm_state_name(s.assist.fsm.state);
   }
   s.run_for(surgeon.subject().reaction_time_s);
-  servo_jaw_onto(s, grasp_jaw);
-  surgeon.set_gripper(Hand::kLeft, 0.0);
-  if (!s.run_until([&] { return w.needle().holder == 1 && s.assist.fsm.state == FsmState::kExtractionActive; }, 1.5)) {
+  auto take = [&](const Pose& jaw) {
+    servo_jaw_onto(s, jaw);
+    surgeon.set_gripper(Hand::kLeft, 0.0);
+    return s.run_until([&] { return w.needle().holder == 1 && s.assist.fsm.state == FsmState::kExtractionActive; }, 1.5);
+  };
+  bool taken = take(grasp_jaw);
+  if (!taken && w.needle().holder != 1) {
+    // The jaw closed beside the wire (held off it: the monitor holding PSM2's shaft at the
+    // phantom's box, where the first grasp's tilt now takes it): the surgeon opens again and comes
+    // in at the tilt about the wire that keeps the jaw highest above the tissue, as it chose the
+    // hand-over's grasp (clearest_grasp).
+    const Vec3 wire_in_jaw = grasp_jaw.inverse() * w.grasp_point_world(grasp_jaw);
+    Pose clearest = grasp_jaw;
+    for (double tilt = -1.2; tilt <= 1.21; tilt += 0.2) {
+      const Pose about_wire{Eigen::AngleAxisd(tilt, Vec3::UnitY()).toRotationMatrix(), Vec3::Zero()};
+      const Pose to_wire{Mat3::Identity(), wire_in_jaw};
+      const Pose jaw = grasp_jaw * to_wire * about_wire * to_wire.inverse();
+      if (jaw_clearance_m(w, jaw) > jaw_clearance_m(w, clearest) + 1e-9) clearest = jaw;
+    }
+    surgeon.set_gripper(Hand::kLeft, 0.8);
+    const bool open = s.run_until([&] { return w.needle().holder == -1 && s.assist.fsm.state == FsmState::kExtractionRegrasp; }, 1.5);
+    if (open) {
+      s.run_for(surgeon.subject().reaction_time_s);
+      taken = take(clearest);
+    }
+  }
+  if (!taken) {
     return w.needle().holder == 1 ? std::string("extraction did not resume after the regrasp: ") + fsm_state_name(s.assist.fsm.state)
                                   : "PSM2 did not take the needle again";
   }
@@ -141,6 +168,7 @@ void extract_with_regrasps(Session& s, const StudySetup& setup, ParadigmKind par
       break;
     }
     if (s.assist.phase_finished[1] || grasp + 1 == max_grasps) break;  // drawn all it planned
+    if (s.now_s() - start >= setup.phase_timeout_s) break;              // the phase's time is up
     // A torn stitch, or a needle no longer through the far side, is not regrasped: the trial's
     // judgement of the needle says what happened.
     if (w.needle().torn || !w.needle().exited) break;

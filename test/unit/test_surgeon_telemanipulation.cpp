@@ -390,6 +390,51 @@ TEST(TelemanipulatingSurgeon, AfterTheInsertionRegraspTheJawMovesAsTheHandleMapp
   EXPECT_LT(worst_rad, 0.03);
 }
 
+// An extraction regrasp whose first approach the monitor holds (PSM2's shaft at the phantom's box:
+// the first grasp's tilt, carried back along the arc, takes the jaw low over a needle drawn off
+// the planned circle) is taken again at the tilt about the wire that keeps the jaw highest above
+// the tissue (app/study/study_handover.cpp, regrasp). Seed-1 subjects 20 and 26 without errors,
+// telemanipulated: until session 14 both failed as "PSM2 did not take the needle again".
+TEST(TelemanipulatingSurgeon, AnExtractionRegraspHeldOffTheWireIsTakenAgainFromAboveTheTissue) {
+  app::StudySetup setup;
+  std::string error;
+  ASSERT_TRUE(test_support::load_study_setup(SUTURE_SOURCE_DIR "/config/study.json", &setup, &error)) << error;
+  for (int index : {20, 26}) {
+    SCOPED_TRACE(index);
+    Observed seen;
+    const app::TrialResult r = observed_trial(setup, ParadigmKind::kTelemanipulation, index, &seen);
+    std::printf("[ figures ] subject %d without errors: %s; extraction regrasps %d; first scaled %s; extraction's scaled "
+                "runs %zu\n",
+                index, r.success ? "ok" : r.failure.c_str(), r.extraction.regrasps, r.collisions.first_scaled.c_str(),
+                seen.scaled_runs[1].size());
+    EXPECT_GE(r.extraction.regrasps, 1);
+    EXPECT_FALSE(seen.scaled_runs[1].empty()) << "the monitor never held an arm in the extraction";
+    EXPECT_TRUE(r.success) << r.failure;
+  }
+}
+
+// A phase's timeout (/study/phase_timeout_s) counts from the phase's start over all its grasps and
+// regrasps: seed-1 subject 4's telemanipulated extraction, of a needle bent in the insertion, runs
+// to it with its regrasps (until session 14 each grasp had a timeout of its own and the phase took
+// 44.5 s against the 30 s the configuration states).
+TEST(StudyFailures, APhaseEndsAtItsTimeoutOverAllItsGrasps) {
+  app::StudySetup setup;
+  std::string error;
+  ASSERT_TRUE(test_support::load_study_setup(SUTURE_SOURCE_DIR "/config/study.json", &setup, &error)) << error;
+  app::TrialResult r;
+  ASSERT_TRUE(app::run_trial(setup, sim::sample_subject(1, 4), ParadigmKind::kTelemanipulation, 0, 0, nullptr, &r, &error))
+      << error;
+  const double tick = 1.0 / setup.config.loop.rate_hz;
+  std::printf("[ figures ] subject 4: extraction %.3f s with %d regrasps (timeout %.1f s); %s\n", r.extraction.time_s,
+              r.extraction.regrasps, setup.phase_timeout_s, r.success ? "ok" : r.failure.c_str());
+  ASSERT_TRUE(r.extraction.run);
+  EXPECT_FALSE(r.extraction.completed);
+  EXPECT_GE(r.extraction.regrasps, 1);
+  EXPECT_LE(r.extraction.time_s, setup.phase_timeout_s + tick);
+  EXPECT_GE(r.extraction.time_s, setup.phase_timeout_s - tick);
+  EXPECT_LE(r.insertion.time_s, setup.phase_timeout_s + tick);
+}
+
 // A tear or a bend in the insertion names the trial, whatever follows it: seed-1 subjects of the
 // study as it ships whose telemanipulated needles tore or bent in PSM1's holder during the
 // insertion (the world's flags seen tick by tick through the phase observer) and whose trials
