@@ -53,6 +53,7 @@ sim::SurgeonContext phase_context(Session& s, const StudySetup& setup, ParadigmK
   ctx.hand = phase.hand;
   ctx.psm = phase.psm;
   ctx.timeout_s = setup.phase_timeout_s;
+  ctx.phase_start_s = s.meter.running() && s.meter.pair() == pair ? s.meter.start_s() : -1.0;
   ctx.emerge_angle_rad = s.assist.settings.extraction_angle;
   ctx.aim_tolerance_m = setup.success_tolerance_m;
   ctx.telemanipulation_scale = setup.settings.paradigms.telemanipulation.scale;

@@ -80,6 +80,7 @@ void insert_with_regrasps(Session& s, const StudySetup& setup, ParadigmKind para
                                             : behaviour.regrasp || s.assist.command[0].finished;
     if (s.assist.phase_finished[0] || !share_done || grasp + 1 == max_grasps) break;
     if (w.needle().torn) break;
+    if (s.now_s() - s.meter.start_s() >= setup.phase_timeout_s) break;  // the phase's time is up
     const std::string why = regrasp_in_phase(s, setup, phase, start);
     if (!why.empty()) {
       *failure = why;

@@ -17,7 +17,11 @@ void SurgeonContext::run_for(double seconds) const {
 }
 
 PhaseWatch::PhaseWatch(const SurgeonContext& ctx)
-    : ctx_(ctx), start_s_(ctx.now_s()), still_since_s_(ctx.now_s()), anchor_(ctx.world->needle().tip_world) {
+    : ctx_(ctx),
+      start_s_(ctx.now_s()),
+      timeout_from_s_(ctx.phase_start_s >= 0.0 ? ctx.phase_start_s : ctx.now_s()),
+      still_since_s_(ctx.now_s()),
+      anchor_(ctx.world->needle().tip_world) {
   if (ctx_.phase_ended()) end_s_ = start_s_;
 }
 
@@ -37,7 +41,7 @@ bool PhaseWatch::over(bool exhausted) const {
   const bool ended_now = ended() || ctx_.phase_ended();
   if (ended_now && !ctx_.hold_until_path_done) return true;
   if (ended_now && (ctx_.shows_path_done() || still())) return true;
-  if (ctx_.now_s() - start_s_ >= ctx_.timeout_s) return true;
+  if (ctx_.now_s() - timeout_from_s_ >= ctx_.timeout_s) return true;
   return !ended_now && still() && (exhausted || ctx_.shows_path_done());
 }
 

@@ -45,6 +45,9 @@ struct SurgeonContext {
   Hand hand = Hand::kRight;
   int psm = 0;
   double timeout_s = 30.0;
+  // When the phase began (coag down, the study's phase meter): its timeout counts from there over
+  // all its grasps and regrasps, not from each grasp's start; -1: from the behaviour's start.
+  double phase_start_s = -1.0;
   // What the surgeon knows of the task and the console (from training, the same in every paradigm).
   double emerge_angle_rad = 0.75;             // beta_e: how far the tip comes out for the hand-over
   double aim_tolerance_m = 0.002;             // the marks' tolerance, what the surgeon aims within
@@ -107,6 +110,7 @@ class PhaseWatch {
  private:
   const SurgeonContext& ctx_;
   double start_s_;
+  double timeout_from_s_;  // the phase's start, or this watch's
   double end_s_ = -1.0;
   double still_since_s_;
   Vec3 anchor_;
