@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <string>
@@ -356,6 +357,7 @@ TEST(StudyClaims, JudgedFromTheFiguresWithTheirMechanisms) {
   const double assisted_jitter = (mean_jitter(S) + mean_jitter(V) + mean_jitter(M)) / 3.0;
   EXPECT_NEAR(time.ratio, (20 + mean_jitter(T)) / (10 + assisted_jitter), 1e-12);
   EXPECT_NE(time.mechanism.find("extraction 12.00 s"), std::string::npos) << time.mechanism;
+  EXPECT_NE(time.mechanism.find("no telemanipulated stitch succeeded"), std::string::npos) << time.mechanism;
   const StudyClaim& fnt = claim(claims, "fnt");
   EXPECT_TRUE(fnt.evaluated && fnt.held);
   EXPECT_NEAR(fnt.ratio, (0.4 + 0.1 * mean_jitter(T)) / (0.2 + 0.1 * assisted_jitter), 1e-12);
@@ -374,6 +376,39 @@ TEST(StudyClaims, JudgedFromTheFiguresWithTheirMechanisms) {
   // Wilson 4/6 = 0.30-0.90 against 6/6 = 0.61-1.00 and 5/6 = 0.44-0.97: both overlap.
   EXPECT_NE(shared.mechanism.find("shared_vf's interval overlaps supervised's"), std::string::npos) << shared.mechanism;
   EXPECT_NE(shared.mechanism.find("shared_mapping's interval overlaps supervised's"), std::string::npos) << shared.mechanism;
+}
+
+// time_succeeded_s is the time per stitch over the successful trials alone, per subject, and the
+// time claim sets it beside its ratio: telemanipulation succeeding for subjects 0-2 only.
+TEST(StudyClaims, TheTimeClaimSetsTheSuccessfulStitchesTimeBesideItsRatio) {
+  std::vector<TrialResult> trials = synthetic_study(true);
+  for (TrialResult& t : trials) {
+    if (t.paradigm == ParadigmKind::kTelemanipulation && t.subject < 3) {
+      t.success = true;
+      t.failure.clear();
+    }
+  }
+  const std::vector<ParadigmSummary> summary = summarize(trials, kAll);
+  const ParadigmKind T = ParadigmKind::kTelemanipulation, S = ParadigmKind::kSupervised,
+                     V = ParadigmKind::kSharedVirtualFixture, M = ParadigmKind::kSharedMapping;
+  const ParadigmSummary* tele = find_summary(summary, T);
+  ASSERT_NE(tele, nullptr);
+  double tele_done = 0.0;
+  for (int subject = 0; subject < 3; ++subject) tele_done += (20.0 + jitter_of(subject, T)) / 3.0;
+  EXPECT_EQ(tele->metric(StudyMetric::kTimeSucceeded).stat.n, 3);
+  EXPECT_NEAR(tele->metric(StudyMetric::kTimeSucceeded).stat.mean, tele_done, 1e-12);
+  // Supervised succeeds for subjects 0-3, the VF for all, the mapping for 0-4.
+  auto done_mean = [](ParadigmKind p, int subjects) {
+    double sum = 0.0;
+    for (int subject = 0; subject < subjects; ++subject) sum += 10.0 + jitter_of(subject, p);
+    return sum / subjects;
+  };
+  const double assisted_done = (done_mean(S, 4) + done_mean(V, kSubjects) + done_mean(M, 5)) / 3.0;
+  const StudyClaim& time = claim(evaluate_claims(summary, compare_with_telemanipulation(summary)), "time");
+  char expected[160];
+  std::snprintf(expected, sizeof expected, "telemanipulation %.2f s (3 subjects) against %.2f s, ratio %.2f", tele_done,
+                assisted_done, tele_done / assisted_done);
+  EXPECT_NE(time.mechanism.find(expected), std::string::npos) << time.mechanism << "\nexpected: " << expected;
 }
 
 // Each shared paradigm's Wilson interval is compared with supervised's on its own: supervised 0/6
