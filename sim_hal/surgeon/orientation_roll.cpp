@@ -22,9 +22,15 @@ BehaviourOutcome orientation_roll(const SurgeonContext& ctx) {
   PhaseWatch watch(ctx);
   while (!watch.over(rolled >= budget)) {
     double left = judged * remaining_turn(world, ctx.pair, ctx.emerge_angle_rad);
-    // The needle looks far enough out but the display does not show the path done: the surgeon
-    // keeps rolling, as if one tolerance of the mark were left.
-    if (ctx.hold_until_path_done && watch.ended() && !ctx.shows_path_done()) left = std::max(left, ctx.aim_tolerance_m / radius);
+    // The needle looks far enough out but the display does not show the path done: in the
+    // insertion the surgeon keeps rolling, as if one tolerance of the mark were left. In the
+    // extraction the tail is out (its end event): the camera shows the needle free of the tissue and
+    // the surgeon stops rolling, as the VF's stops pulling (guidance_push.cpp). Rolling on to the
+    // display's end carried the needle, pivoted in PSM2's plain jaw, back onto the surface, where
+    // it started a new bite, and the stitch was judged not pulled through (seed 1, subjects 11, 16).
+    const bool tail_out = ctx.pair == 1 && watch.ended();
+    if (tail_out) left = 0.0;
+    else if (ctx.hold_until_path_done && watch.ended() && !ctx.shows_path_done()) left = std::max(left, ctx.aim_tolerance_m / radius);
     const double period = subject.correction_period_s;
     const double step = std::min(budget - rolled, wanted_turn_rate(subject, left, radius, ctx.aim_tolerance_m) * period);
     int64_t until = surgeon.now() + static_cast<int64_t>(period * 1e9);

@@ -266,6 +266,34 @@ TEST(SubjectSpreads, WithNoErrorsTheVirtualFixtureStitchSucceeds) {
   expect_error_free_stitches_succeed({ParadigmKind::kSharedVirtualFixture});
 }
 
+// In the extraction the mapping's surgeon stops rolling once the camera shows the tail out (its end
+// event), as the VF's stops pulling (sim_hal/surgeon/orientation_roll.cpp): seed-1 subjects 11 and
+// 16 with their own errors, whose mapping extractions rolled on to the display's end, carried the
+// needle pivoted in PSM2's plain jaw back onto the surface and started a new bite (judged "not
+// pulled through" until session 14). Once through, tick by tick, the needle stays through.
+TEST(SharedMappingSurgeon, StopsRollingOnceTheTailIsOutAndTheNeedleStaysThrough) {
+  app::StudySetup setup = study_setup();
+  for (int index : {11, 16}) {
+    SCOPED_TRACE(index);
+    bool through = false, lost = false;
+    setup.observe_phase = [&](const app::PhaseObservation& o) {
+      if (o.pair != 1 || !o.world) return;
+      const bool now = o.world->needle().passed_through;
+      lost = lost || (through && !now);
+      through = through || now;
+    };
+    app::TrialResult r;
+    std::string error;
+    ASSERT_TRUE(app::run_trial(setup, sim::sample_subject(1, index), ParadigmKind::kSharedMapping, 0, 0, nullptr, &r, &error))
+        << error;
+    std::printf("[ figures ] subject %d, shared mapping: extraction %.2f s, %s\n", index, r.extraction.time_s,
+                r.success ? "ok" : r.failure.c_str());
+    EXPECT_TRUE(through);
+    EXPECT_FALSE(lost) << "the needle went back into the tissue after it had passed through";
+    EXPECT_TRUE(r.passed_through) << r.failure;
+  }
+}
+
 // A telemanipulated stitch of each tier: the clutches it needed and the time they took are
 // counted in its phases (printed for the report; the count itself is the workspace's to decide).
 TEST(MasterWorkspace, TelemanipulatedStitchesCountTheirClutches) {
