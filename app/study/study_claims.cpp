@@ -122,8 +122,8 @@ StudyClaim time_claim(const std::vector<ParadigmSummary>& summary, const std::ve
   } else if (!assisted_done.empty()) {
     const double tele_done = mean_of(*tele, StudyMetric::kTimeSucceeded);
     const double assisted_done_time = mean_over(assisted_done, StudyMetric::kTimeSucceeded);
-    c.mechanism += format("; the successful stitches alone (time_succeeded_s): telemanipulation %.2f s (%d subjects) against "
-                          "%.2f s, ratio %.2f",
+    c.mechanism += format("; the successful stitches alone (time_succeeded_s): telemanipulation %.2f s (%d subjects) "
+                          "against %.2f s, ratio %.2f",
                           tele_done, tele->metric(StudyMetric::kTimeSucceeded).stat.n, assisted_done_time,
                           assisted_done_time > 0.0 ? tele_done / assisted_done_time : 0.0);
   }

@@ -113,7 +113,8 @@ std::string regrasp(Session& s, const Pose& first_jaw_in_needle) {
   auto take = [&](const Pose& jaw) {
     servo_jaw_onto(s, jaw);
     surgeon.set_gripper(Hand::kLeft, 0.0);
-    return s.run_until([&] { return w.needle().holder == 1 && s.assist.fsm.state == FsmState::kExtractionActive; }, 1.5);
+    return s.run_until(
+        [&] { return w.needle().holder == 1 && s.assist.fsm.state == FsmState::kExtractionActive; }, 1.5);
   };
   bool taken = take(grasp_jaw);
   if (!taken && w.needle().holder != 1) {
@@ -130,7 +131,8 @@ std::string regrasp(Session& s, const Pose& first_jaw_in_needle) {
       if (jaw_clearance_m(w, jaw) > jaw_clearance_m(w, clearest) + 1e-9) clearest = jaw;
     }
     surgeon.set_gripper(Hand::kLeft, 0.8);
-    const bool open = s.run_until([&] { return w.needle().holder == -1 && s.assist.fsm.state == FsmState::kExtractionRegrasp; }, 1.5);
+    const bool open = s.run_until(
+        [&] { return w.needle().holder == -1 && s.assist.fsm.state == FsmState::kExtractionRegrasp; }, 1.5);
     if (open) {
       s.run_for(surgeon.subject().reaction_time_s);
       taken = take(clearest);

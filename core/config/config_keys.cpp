@@ -194,7 +194,8 @@ const ConfigKey kKeys[] = {
     number_key("/study/spreads/judgement", BIND(double, study.spread_judgement), 0, 10, "",
                "suture study: scale of the eye's errors (push direction, roll angle, the servo's error estimate)."),
     number_key("/study/spreads/coordination", BIND(double, study.spread_coordination), 0, 10, "",
-               "suture study: scale of the telemanipulated turn's shortfall of the hand's translation about the needle's centre."),
+               "suture study: scale of the telemanipulated turn's shortfall of the hand's translation about the "
+               "needle's centre."),
 };
 constexpr int kKeyCount = static_cast<int>(sizeof(kKeys) / sizeof(kKeys[0]));
 

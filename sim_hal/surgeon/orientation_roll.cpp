@@ -29,8 +29,11 @@ BehaviourOutcome orientation_roll(const SurgeonContext& ctx) {
     // display's end carried the needle, pivoted in PSM2's plain jaw, back onto the surface, where
     // it started a new bite, and the stitch was judged not pulled through (seed 1, subjects 11, 16).
     const bool tail_out = ctx.pair == 1 && watch.ended();
-    if (tail_out) left = 0.0;
-    else if (ctx.hold_until_path_done && watch.ended() && !ctx.shows_path_done()) left = std::max(left, ctx.aim_tolerance_m / radius);
+    if (tail_out) {
+      left = 0.0;
+    } else if (ctx.hold_until_path_done && watch.ended() && !ctx.shows_path_done()) {
+      left = std::max(left, ctx.aim_tolerance_m / radius);
+    }
     const double period = subject.correction_period_s;
     const double step = std::min(budget - rolled, wanted_turn_rate(subject, left, radius, ctx.aim_tolerance_m) * period);
     int64_t until = surgeon.now() + static_cast<int64_t>(period * 1e9);

@@ -20,7 +20,8 @@ namespace suture::sim {
 // log; the study leaves it unset). The value is the figure the surgeon saw, in SI units.
 enum class SurgeonNote : int {
   kDeformationSeen,   // the camera shows the tissue at a puncture dragged (value: that displacement, m)
-  kStraightEnded,     // the straight push or pull ends: stopped a reaction time after the drag was seen, or run to its end (value: the drag now)
+  kStraightEnded,     // the straight push or pull ends, stopped a reaction time after the drag was seen or
+                      // run to its end (value: the drag now)
   kArmStopSeen,       // the jaw is not following the hand (value: how far the hand has run ahead, on the slave, m)
   kHandStopped,       // the hand stops driving into it, a reaction time after
   kHandBackOnJaw,     // the hand has been brought back onto the jaw it sees

@@ -63,7 +63,8 @@ double stop_and_back_off(const Watching& w) {
 // A straight move of the hand (the insertion's push, the extraction's pull; Sec. V) that the
 // surgeon ends when the camera shows the tissue at a puncture visibly dragged (tissue_view.h):
 // a reaction time after it saw it, the hand stops where it is. Otherwise the move runs to its
-// end and the surgeon sees it done (noted as ended, with the drag then). An arm that stops is met as stop_and_back_off says.
+// end and the surgeon sees it done (noted as ended, with the drag then). An arm that stops is met as
+// stop_and_back_off says.
 void straight_until_deformed(const Watching& w, const Vec3& motion, double duration_s) {
   const SurgeonContext& ctx = w.ctx;
   VirtualSurgeon& surgeon = *ctx.surgeon;
